@@ -153,6 +153,12 @@ class Capture:
         return self.index["kind"]
 
     @property
+    def rig_root(self) -> Path:
+        """The folder the rig's ``path`` fields are relative to (the rig file's folder when the
+        capture was made; the current folder for a rig given as a table)."""
+        return Path(self.index.get("rig_root") or ".")
+
+    @property
     def frames(self) -> list[dict]:
         return self.index["frames"]
 

@@ -28,12 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import BadInput
+from ...units import MM2_TO_M2
 from .schema import LUMINAIRE_PRESETS
 
 FORMAT = "acquisition_lab.luminaire"
 SCHEMA_VERSION = 1
 MATERIALS = ("emitter", "mirror", "rough_conductor", "dielectric", "diffuse", "absorber")
-MM2_TO_M2 = 1e-6
 
 # ---------------------------------------------------------------------------------------------
 # mesh builders (numpy, luminaire frame, mm)

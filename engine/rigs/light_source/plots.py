@@ -7,14 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from ...plotting import pyplot, save_png
 
 
 def _grey(a: np.ndarray) -> np.ndarray:
@@ -38,7 +31,7 @@ def _show(ax, img: np.ndarray, extent, vmax=None, cmap="inferno", vmin=0.0):
 def plot_mosaic(lf, path: str | Path, title: str = "") -> Path:
     """The shift-invariant images E'_mn of every filter position, each normalised for display
     (thesis fig. 6.18); grey = 0, since the dual makes some values negative."""
-    plt = _plt()
+    plt = pyplot()
     imgs = np.asarray(lf.shift_invariant_images()).reshape(*lf.images.shape[:4], -1).mean(-1)
     nu, nv = imgs.shape[:2]
     fig, axes = plt.subplots(nv, nu, figsize=(1.2 * nu + 0.5, 1.2 * nv + 0.6), squeeze=False)
@@ -52,14 +45,12 @@ def plot_mosaic(lf, path: str | Path, title: str = "") -> Path:
             ax.set_yticks([])
     fig.suptitle(f"{title}: E'_mn per filter position (u →, v ↑), each normalised")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=90)
 
 
 def plot_comparison(truth, near, far, path: str | Path, title: str, extent_mm: float) -> Path:
     """Ground truth, near-field reconstruction, far field (IES) and their differences."""
-    plt = _plt()
+    plt = pyplot()
     h = extent_mm / 2
     ext = (-h, h, -h, h)
     vmax = float(np.percentile(_grey(truth), 99.5)) or 1.0
@@ -84,16 +75,14 @@ def plot_comparison(truth, near, far, path: str | Path, title: str, extent_mm: f
     axes[1][0].text(0.0, 0.5, "difference images\n(±25 % of the 99.5th percentile)", fontsize=10)
     fig.colorbar(im2, ax=axes[1].tolist(), label="difference (W/m²)", shrink=0.8)
     fig.suptitle(title)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=90)
 
 
 def plot_error_over_distance(
     rows: list[dict], path: str | Path, title: str, diameter_mm: float
 ) -> Path:
     """Near-field and far-field relative RMS error over distance, with the five-times rule."""
-    plt = _plt()
+    plt = pyplot()
     d = np.array([r["distance_mm"] for r in rows]) / 1000
     fig, ax = plt.subplots(figsize=(7, 4.5))
     ax.plot(
@@ -120,6 +109,4 @@ def plot_error_over_distance(
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=100)

@@ -49,11 +49,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ...units import MM2_TO_M2
 from .bases import BSPLINE_PAD, FilterBasis1D, FilterGrid, pad_measurements, profile
 
 MODELS = ("exact", "shift_invariant")
 INTERPS = ("bilinear", "box")
-MM2_TO_M2 = 1e-6
 
 
 @dataclass(frozen=True)
@@ -660,11 +660,9 @@ def plot_geometric_error(
     -------
     Path
     """
-    import matplotlib
+    from ...plotting import pyplot, save_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     th = np.linspace(0.0, math.radians(theta_max_deg), 361)
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     for r in ratios:
@@ -680,7 +678,4 @@ def plot_geometric_error(
     ax.set_title("Geometric term: relative error over the filter support")
     ax.legend()
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=120)

@@ -187,7 +187,7 @@ def develop(rig: dict, irradiance: np.ndarray, rng: np.random.Generator) -> tupl
 def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | None) -> dict:
     from .model_io import gobo_to_image, write_exr
 
-    root = Path(capture.index.get("rig_root") or ".")
+    root = capture.rig_root
     result = _photon_pass(rig, root, progress.sub(0.0, 0.95), variant)
     irradiance = _frame_image(result, frame)
     rng = np.random.default_rng([rig["seed"], 7727, frame["index"]])
@@ -253,7 +253,7 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
     raw = read_frames(capture, rig)
     progress.update(0.3, "reconstruction (eq. 6.6)")
     lf = LightField.from_measurements(make_grid(rig), make_plane(rig), raw)
-    root = Path(capture.index.get("rig_root") or ".")
+    root = capture.rig_root
     lum = load_rig_luminaire(rig, root)
     progress.update(0.5, "sampling table, gobos, far field")
     results = write_light_model(
@@ -400,7 +400,7 @@ def validate(capture, model_dir: Path, progress) -> dict:
 
     rig = capture.rig
     index, lf = read_light_model(model_dir)
-    root = Path(capture.index.get("rig_root") or ".")
+    root = capture.rig_root
     lum = load_rig_luminaire(rig, root)
     val = rig["validation"]
     lum_z = -rig["luminaire"]["distance_mm"]
@@ -475,7 +475,8 @@ def validate(capture, model_dir: Path, progress) -> dict:
 
 
 def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
-    import shutil
+    from ...report_md import copy_images, percent, table
+    from ...units import metres_label
 
     rig = capture.rig
     f = rig["filter"]
@@ -484,15 +485,20 @@ def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
         f"Setup {rig['setup']['type']}, {f['basis']} filter {f['width_mm']:g} mm, "
         f"{f['views_u']}×{f['views_v']} views, M {f['resolution']}².",
         "",
-        "| distance | near-field rel. RMS | far-field (IES) rel. RMS | luminaire diameters |",
-        "|---|---|---|---|",
     ]
-    for r in validation["planes"]:
-        mark = "" if r["completely_measured"] else " (partly unmeasured)"
-        lines.append(
-            f"| {r['distance_mm'] / 1000:g} m{mark} | {r['near_field_rel_rms'] * 100:.2f} % | "
-            f"{r['far_field_rel_rms'] * 100:.2f} % | {r['luminaire_diameters']:.1f} |"
-        )
+    lines += table(
+        ("distance", "near-field rel. RMS", "far-field (IES) rel. RMS", "luminaire diameters"),
+        (
+            (
+                metres_label(r["distance_mm"])
+                + ("" if r["completely_measured"] else " (partly unmeasured)"),
+                percent(r["near_field_rel_rms"]),
+                percent(r["far_field_rel_rms"]),
+                f"{r['luminaire_diameters']:.1f}",
+            )
+            for r in validation["planes"]
+        ),
+    )
     if not all(r["completely_measured"] for r in validation["planes"]):
         lines += [
             "",
@@ -508,11 +514,11 @@ def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
         f"{'passed' if p['passed'] else 'FAILED'}.",
         "",
     ]
-    for src in sorted((model_dir / "validation").glob("*.png")) + sorted(
-        (model_dir / "plots").glob("*.png")
-    ):
-        shutil.copyfile(src, report_dir / src.name)
-        lines.append(f"![{src.stem}]({src.name})")
+    lines += copy_images(
+        sorted((model_dir / "validation").glob("*.png"))
+        + sorted((model_dir / "plots").glob("*.png")),
+        report_dir,
+    )
     return "\n".join(lines)
 
 

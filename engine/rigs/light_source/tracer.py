@@ -39,19 +39,17 @@ from __future__ import annotations
 import math
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ...errors import BadInput, Interrupted
+from ...errors import BadInput
+from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
+from ...units import MM2_TO_M2
 from .bases import FilterBasis1D, FilterGrid, filter_profile, make_grid
 from .luminaires import scale_to_power, triangle_areas, validate_luminaire
 from .reconstruction import MeasurementPlane
-
-ProgressFn = Callable[[float, str], None] | None
-CancelFn = Callable[[], bool] | None
 
 MAT_CODES = {
     "emitter": 0,
@@ -63,26 +61,6 @@ MAT_CODES = {
 }
 MAX_DEPTH = 8
 BATCH = 1 << 19
-MM2_TO_M2 = 1e-6
-
-
-def _mitsuba(variant: str | None):
-    from ...sim.mitsuba_env import load_mitsuba
-
-    mi = load_mitsuba(variant)
-    import drjit as dr
-
-    return mi, dr
-
-
-def _check_cancel(cancelled: CancelFn) -> None:
-    if cancelled is not None and cancelled():
-        raise Interrupted("light-source simulation cancelled")
-
-
-def _report(progress: ProgressFn, fraction: float, message: str) -> None:
-    if progress is not None:
-        progress(float(min(max(fraction, 0.0), 1.0)), message)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -488,7 +466,7 @@ def photon_pass(
         ``photons_per_s``, ``crossed`` (fraction of emitted power leaving towards +z),
         ``lost_w`` (power dropped at ``max_depth``), ``emitted_w`` (3,).
     """
-    mi, _ = _mitsuba(variant)
+    mi, _ = mitsuba(variant)
     t_start = time.perf_counter()
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
     n_total = int(photons if photons is not None else rig["simulation"]["photons"])
@@ -508,7 +486,7 @@ def photon_pass(
     lost = 0.0
     done = 0
     while done < n_total:
-        _check_cancel(cancelled)
+        check_cancel(cancelled, "light-source simulation")
         n = min(batch, n_total - done)
         o, dr_, w = tracer.emit(rng, n, n_total)
         o, dr_, w, lost_b = tracer.trace(rng, o, dr_, w)
@@ -546,7 +524,7 @@ def photon_pass(
                 for c in range(3):
                     wc = (f2 * w[:, c : c + 1]).ravel()
                     acc[c] += np.bincount(flat, weights=wc, minlength=size)
-        _report(progress, done / n_total, f"photon pass: {done:,} of {n_total:,} photons")
+        report(progress, done / n_total, f"photon pass: {done:,} of {n_total:,} photons")
     area = plane.pixel_area_m2
     img = acc.reshape(3, parts, nu, nv, ns, nt).transpose(1, 2, 3, 4, 5, 0) / area
     wall = time.perf_counter() - t_start
@@ -771,7 +749,7 @@ def reference_position_render(
         raise BadInput(f"part: {part!r}; allowed: positive, negative, raw")
     if (part == "raw") != (grid.kind == "bspline"):
         raise BadInput(f"part: {part!r} does not fit filter.basis = {grid.kind!r}")
-    mi, _ = _mitsuba(variant)
+    mi, _ = mitsuba(variant)
     t0 = time.perf_counter()
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
     geom = _geometry(desc, _rig_offset(rig))
@@ -884,7 +862,7 @@ def ground_truth_irradiance(
     numpy.ndarray, shape (resolution, resolution, 3)
         ``E[i, j]`` W/m², ``i`` along x, ``j`` along y (the convention of M's images).
     """
-    mi, _ = _mitsuba(variant)
+    mi, _ = mitsuba(variant)
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
     geom = _geometry(desc, _rig_offset(rig))
     z = float(distance_mm)

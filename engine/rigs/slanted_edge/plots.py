@@ -13,11 +13,10 @@ works without a display. Files are written atomically.
 from __future__ import annotations
 
 import os
-from typing import Any
 
 import numpy as np
 
-from ...atomic import atomic_path
+from ...plotting import pyplot, save_png
 from .mtf import MtfResult
 from .synthetic import analytic_mtf
 
@@ -29,23 +28,6 @@ SWEET_LOW = 0.03
 SWEET_HIGH = 0.3
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig: Any, path: str | os.PathLike) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-
-
 def plot_profiles(result: MtfResult, path: str | os.PathLike) -> None:
     """The two edge profiles, as in thesis fig. 4.3.
 
@@ -54,7 +36,7 @@ def plot_profiles(result: MtfResult, path: str | os.PathLike) -> None:
     Bottom: both binned profiles after moving the ends to the axis, the Welch window and the
     180° rotation (§4.2.3), with an inset magnifying the positive peak.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(8, 7.5))
     a = result.profile_abscissa_mm
     h = result.profile_ordinate_mm
@@ -96,12 +78,12 @@ def plot_profiles(result: MtfResult, path: str | os.PathLike) -> None:
     ins.set_title("positive peak", fontsize=7)
     ins.tick_params(labelsize=6)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path, dpi=110)
 
 
 def plot_spectra(result: MtfResult, path: str | os.PathLike) -> None:
     """Odd and even Fourier coefficients of both profiles (log scale) and the MTF (fig. 4.5)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
     f = result.frequency_cyc_per_sample * 2.0  # multiples of the Nyquist frequency
     fe = result.even_frequency_cyc_per_sample * 2.0
@@ -127,7 +109,7 @@ def plot_spectra(result: MtfResult, path: str | os.PathLike) -> None:
     ax.set_ylabel("MTF")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path, dpi=110)
 
 
 def _sweet_curve(f_sample: np.ndarray, at_nyquist: float) -> np.ndarray:
@@ -144,7 +126,7 @@ def plot_mtf(
     above from "blurry" below; beyond it signal means "aliasing". With ``analytic_sigma_mm`` the
     known-answer MTF ``exp(−2π²σ²f²)`` is drawn too.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
     f = result.frequency_cyc_per_sample
     fs = np.linspace(0.0, 0.5, 200)
@@ -190,7 +172,7 @@ def plot_mtf(
     )
     ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path, dpi=110)
 
 
 def plot_series(
@@ -211,7 +193,7 @@ def plot_series(
         False: frequencies relative to each curve's Nyquist frequency (a *relative* comparison,
         §4.5.3); True: cycles per mm (*absolute*), with each curve's Nyquist frequency marked.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
     for k, cv in enumerate(curves):
         colour = f"C{k % 10}"
@@ -242,4 +224,4 @@ def plot_series(
     ax.set_title(title)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path, dpi=110)

@@ -23,17 +23,14 @@ Mitsuba is imported lazily through :func:`engine.sim.mitsuba_env.load_mitsuba`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import BadInput, Interrupted
+from ...errors import BadInput
+from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
 from .postprocess import apply_postprocess
 from .target import Pose, target_mesh
-
-ProgressFn = Callable[[float, str], None] | None
-CancelFn = Callable[[], bool] | None
 
 # Known-answer mode: the fine (sub-grid) ray-cast resolution is chosen so that the PSF spans at
 # least this many fine samples per sigma; the blur on the fine grid then equals the continuous
@@ -61,25 +58,6 @@ _SAMPLER = "multijitter"
 
 # ---------------------------------------------------------------------------------------------
 # Small helpers
-
-
-def _mitsuba(variant: str | None):
-    from ...sim.mitsuba_env import load_mitsuba
-
-    mi = load_mitsuba(variant)
-    import drjit as dr
-
-    return mi, dr
-
-
-def _check_cancel(cancelled: CancelFn) -> None:
-    if cancelled is not None and cancelled():
-        raise Interrupted("scan cancelled")
-
-
-def _report(progress: ProgressFn, fraction: float, message: str) -> None:
-    if progress is not None:
-        progress(float(min(max(fraction, 0.0), 1.0)), message)
 
 
 def _make_mesh(mi, vertices: np.ndarray, faces: np.ndarray, albedo: float = 0.5):
@@ -231,9 +209,9 @@ def scan_known_answer(
         m -= 1
     hf = spacing / m
 
-    _check_cancel(cancelled)
-    _report(progress, 0.0, "ray-casting depth")
-    mi, dr = _mitsuba(variant)
+    check_cancel(cancelled, "scan")
+    report(progress, 0.0, "ray-casting depth")
+    mi, dr = mitsuba(variant)
     vertices, faces = target_mesh(tg, pose)
     # Ray-cast in a frame centred on the target: Mitsuba works in float32, and coordinates of a
     # few tens of mm keep the depth exact to ~1e-5 mm instead of ~1e-4 mm at 600 mm.
@@ -251,14 +229,14 @@ def scan_known_answer(
     zx = np.empty((rows_f, cols))
     okx = np.empty((rows_f, cols))
     for r0 in range(0, rows_f, band):
-        _check_cancel(cancelled)
+        check_cancel(cancelled, "scan")
         r1 = min(rows_f, r0 + band)
         t = _ka_cast(mi, dr, scene, x0, y0 - r0 * hf, z0, hf, r1 - r0, cols_f)
         valid = np.isfinite(t)
         z = np.where(valid, z0 - t, 0.0)
         zx[r0:r1] = _decimated_conv(z, kernel, m, axis=1)
         okx[r0:r1] = _decimated_conv(valid.astype(np.float64), kernel, m, axis=1)
-        _report(progress, 0.9 * r1 / rows_f, "ray-casting depth")
+        report(progress, 0.9 * r1 / rows_f, "ray-casting depth")
     full = 1.0 - 1e-9
     z = _decimated_conv(zx, kernel, m, axis=0)
     ok = _decimated_conv((okx >= full).astype(np.float64), kernel, m, axis=0) >= full
@@ -271,7 +249,7 @@ def scan_known_answer(
     out[..., 0] = np.where(ok, xs[None, :], np.nan)
     out[..., 1] = np.where(ok, ys[:, None], np.nan)
     out[..., 2] = np.where(ok, z + noise_draw, np.nan)
-    _report(progress, 1.0, "known-answer scan done")
+    report(progress, 1.0, "known-answer scan done")
     return out
 
 
@@ -600,9 +578,9 @@ def scan_physical(
     centre = 0.5 * (rmin + rmax)
     tops = np.clip(np.round(centre - band / 2.0), 0, height - band).astype(np.int64)
 
-    _check_cancel(cancelled)
-    _report(progress, 0.0, "setting up the laser scanner scene")
-    mi, dr = _mitsuba(variant)
+    check_cancel(cancelled, "scan")
+    report(progress, 0.0, "setting up the laser scanner scene")
+    mi, dr = mitsuba(variant)
     T = mi.ScalarTransform4f
     laser_origin = [float(v) for v in geom.laser_origin]
 
@@ -666,9 +644,9 @@ def scan_physical(
     cols = np.arange(width)
     report_every = max(1, n_pos // 50)
     for k in range(n_pos):
-        _check_cancel(cancelled)
+        check_cancel(cancelled, "scan")
         if k % report_every == 0:
-            _report(progress, k / n_pos, f"sweep position {k + 1}/{n_pos}")
+            report(progress, k / n_pos, f"sweep position {k + 1}/{n_pos}")
         if not lit[k]:
             continue
         top = int(tops[k])
@@ -694,7 +672,7 @@ def scan_physical(
         good = np.isfinite(rows_sub)
         if good.any():
             out[k, good] = geom.triangulate(cols[good], top + rows_sub[good], float(thetas[k]))
-    _report(progress, 1.0, "physical scan done")
+    report(progress, 1.0, "physical scan done")
     return out
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import re
 from pathlib import Path
 from typing import Any
 
@@ -190,7 +189,7 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
     pose = Pose(tuple(frame["pose"]["rot_deg"]), tuple(frame["pose"]["shift_mm"]))
     mode = frig["scanner"]["mode"]
     if mode == "file":
-        root = Path(capture.index.get("rig_root") or ".")
+        root = capture.rig_root
         points = scanio.read_scan(root / frig["scanner"]["scan_file"])
     else:
         points = _raw_scan(rig, frig, frame, pose, progress, variant)
@@ -515,16 +514,8 @@ def validate(capture, model_dir: Path, progress) -> dict:
 # Report and sizes
 
 
-def _fmt(x: Any, digits: int = 3) -> str:
-    if x is None:
-        return "—"
-    if isinstance(x, float):
-        return f"{x:.{digits}g}"
-    return str(x)
-
-
 def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
-    import shutil
+    from ...report_md import copy_images, fmt, grouped_warnings, table
 
     index, _ = load_model(model_dir, "slanted_edge")
     res = index["results"]
@@ -534,16 +525,32 @@ def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
         f"`{rig['analysis']['estimator']}`, series `{rig['series']['type']}`, "
         f"{len(res['scans'])} scan(s).",
         "",
-        "| setting | scans | MTF50 (cyc/mm) | ± std | MTF10 (cyc/mm) | MTF(Nyquist) | Nyquist "
-        "(cyc/mm) | points |",
-        "|---|---|---|---|---|---|---|---|",
     ]
-    for s in res["series"]:
-        lines.append(
-            f"| {s['label']} | {s['scans']} | {_fmt(s['mtf50_cyc_per_mm'])} | "
-            f"{_fmt(s['mtf50_std_cyc_per_mm'])} | {_fmt(s['mtf10_cyc_per_mm'])} | "
-            f"{_fmt(s['mtf_at_nyquist'])} | {_fmt(s['nyquist_cyc_per_mm'])} | {s['points_used']} |"
-        )
+    lines += table(
+        (
+            "setting",
+            "scans",
+            "MTF50 (cyc/mm)",
+            "± std",
+            "MTF10 (cyc/mm)",
+            "MTF(Nyquist)",
+            "Nyquist (cyc/mm)",
+            "points",
+        ),
+        (
+            (
+                s["label"],
+                s["scans"],
+                fmt(s["mtf50_cyc_per_mm"]),
+                fmt(s["mtf50_std_cyc_per_mm"]),
+                fmt(s["mtf10_cyc_per_mm"]),
+                fmt(s["mtf_at_nyquist"]),
+                fmt(s["nyquist_cyc_per_mm"]),
+                s["points_used"],
+            )
+            for s in res["series"]
+        ),
+    )
     lines += ["", "**Validation against the independent truth**", ""]
     lines.append(f"- max |edge angle error|: {validation['max_abs_edge_angle_error_deg']:.3f}°")
     lines.append(f"- max |slant error|: {validation['max_abs_slant_error_deg']:.3f}°")
@@ -556,20 +563,12 @@ def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
             f"{validation['max_mtf_mean_abs_error_to_nyquist']:.4f}"
         )
     # One line per kind of warning (numbers differ from scan to scan), with how many scans.
-    kinds: dict[str, list[str]] = {}
-    for scan in res["scans"]:
-        for w in scan["warnings"]:
-            kinds.setdefault(re.sub(r"[-+]?\d[\d.,]*", "#", w), []).append(w)
-    if kinds:
-        lines += ["", "**Warnings**", ""]
-        for examples in kinds.values():
-            more = f" ({len(examples)} scans)" if len(examples) > 1 else ""
-            lines.append(f"- {examples[0]}{more}")
+    warnings = grouped_warnings(w for scan in res["scans"] for w in scan["warnings"])
+    if warnings:
+        lines += ["", "**Warnings**", "", *warnings]
     lines.append("")
     for name, path in res["plots"].items():
-        dest = report_dir / Path(path).name
-        shutil.copyfile(path, dest)
-        lines.append(f"![{name}]({dest.name})")
+        lines += copy_images([path], report_dir, alt=name)
     return "\n".join(lines)
 
 
