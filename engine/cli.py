@@ -12,11 +12,12 @@ import os
 import signal
 import sys
 import traceback
-from pathlib import Path
 
-from . import __version__
+from . import __version__, rigs
 from .errors import BadInput, Interrupted
+from .pipeline import validation_path
 from .progress import Progress
+from .rigs.contract import SIZES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -38,6 +39,16 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
 
 
+def _add_size(p: argparse.ArgumentParser, default: str | None = None) -> None:
+    p.add_argument(
+        "--size",
+        choices=SIZES,
+        default=default,
+        help="run the rig at the size the tests (test), the demo (demo) or the scene file "
+        f"itself (full) use (default: {default or 'as the file says, i.e. full'})",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m engine",
@@ -54,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="simulate a capture of a rig scene file")
     p.add_argument("rig", help="rig scene file (TOML)")
     p.add_argument("--out", required=True, help="capture folder (created, or resumed)")
+    _add_size(p)
     _add_common(p)
 
     p = sub.add_parser("fit", help="fit the model of a capture folder")
@@ -77,20 +89,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out", required=True, help="output folder (rig.toml, capture/, model/, report/)"
     )
+    _add_size(p)
     _add_common(p)
 
     p = sub.add_parser("demo", help="run the embedded scenes and write a report")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--full", action="store_true", help="run every scene at full size")
     p.add_argument("scenes", nargs="*", help="scene files (default: every scenes/*.toml)")
+    _add_size(p, None)
     _add_common(p)
 
     p = sub.add_parser("check-rig", help="validate a rig scene file and print it normalised")
     p.add_argument("rig", help="rig scene file (TOML)")
 
-    from .rigs.slanted_edge import cli as se_cli
-
-    se_cli.add_parser(sub)
+    for kind, verb in rigs.all_verbs():
+        p = sub.add_parser(
+            verb.name, help=f"{verb.help} [{kind}]", description=verb.description or verb.help
+        )
+        verb.add_arguments(p)
+        p.set_defaults(rig_verb=verb)
     return parser
 
 
@@ -140,7 +157,9 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     _set_threads(args)
     if verb == "simulate":
         progress.start("simulate", rig=args.rig)
-        out = api.simulate(args.rig, args.out, progress=progress, variant=args.variant)
+        out = api.simulate(
+            args.rig, args.out, progress=progress, variant=args.variant, size=args.size
+        )
         result = {"capture": str(out)}
     elif verb == "fit":
         progress.start("fit", capture=args.capture)
@@ -149,24 +168,27 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     elif verb == "validate":
         progress.start("validate", capture=args.capture, model=args.model)
         figures = api.validate(args.capture, args.model, progress=progress)
-        result = {"validation": str(Path(args.model) / "validation.json"), "figures": figures}
+        result = {"validation": str(validation_path(args.model)), "figures": figures}
     elif verb == "run":
         progress.start("run", rig=args.rig)
-        result = api.run(args.rig, args.out, progress=progress, variant=args.variant)
+        result = api.run(
+            args.rig, args.out, progress=progress, variant=args.variant, size=args.size
+        )
     elif verb == "demo":
         progress.start("demo", out=args.out)
+        if args.full and args.size not in (None, "full"):
+            raise BadInput(f"--full and --size {args.size}: give one of them")
         index = api.demo(
             args.out,
             full=args.full,
             progress=progress,
             variant=args.variant,
             scenes=args.scenes or None,
+            size=args.size,
         )
         result = {"report": str(index)}
     else:
-        from .rigs.slanted_edge import cli as se_cli
-
-        return se_cli.dispatch(args, progress)
+        return args.rig_verb.run(args, progress)
     progress.done(result)
     if progress.mode != "json":
         for key in ("report", "capture", "model"):
@@ -241,4 +263,4 @@ if __name__ == "__main__":  # pragma: no cover
     entry()
 
 
-__all__ = ["main", "build_parser", "Path"]
+__all__ = ["main", "build_parser"]

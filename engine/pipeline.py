@@ -1,19 +1,10 @@
 """The pipeline behind every CLI verb: simulate → fit → validate → report.
 
-Each rig kind module (``engine/rigs/<kind>/__init__.py``) provides:
-
-- ``KIND``: a :class:`~engine.rigfile.RigKind` (its rig-file schema);
-- ``plan_frames(rig) -> list[dict]``: the frames of a capture, each with a unique ``"id"``;
-- ``calibration(rig) -> dict``: what a real lab would have calibrated (intrinsics, poses);
-- ``simulate_frame(rig, frame, capture, progress, variant) -> dict``: renders one frame,
-  writes its files with ``capture.write_file`` and returns its record;
-- ``fit(capture, model_dir, progress) -> dict``: writes the model folder, returns its summary;
-- ``validate(capture, model_dir, progress) -> dict``: errors against the independent truth;
-- ``report(capture, model_dir, validation, report_dir) -> str``: a Markdown section;
-- ``resize(rig, size) -> rig`` with size ``"test" | "demo" | "full"``.
-
-Frames are simulated with a random generator derived from ``(seed, frame index)`` only, so a
-resumed capture equals an uninterrupted one.
+The rig kinds plug in through the rig contract (``engine/rigs/contract.py``: ``RigKind`` and
+the stage functions of ``RigModule``); nothing here names a kind. Frames are simulated with a
+random generator derived from ``(seed, frame index)`` only, so a resumed capture equals an
+uninterrupted one. The pipeline, not the rig, writes ``model/validation.json`` and
+``report/report.md``.
 """
 
 from __future__ import annotations
@@ -29,6 +20,7 @@ from .capture import Capture
 from .errors import BadInput
 from .progress import Progress, null_progress
 from .rigfile import dumps_rig, load_rig, validate_rig
+from .rigs.contract import SIZES
 
 
 def _rig_root(rig: Any, rig_root: str | os.PathLike | None) -> Path:
@@ -38,10 +30,11 @@ def _rig_root(rig: Any, rig_root: str | os.PathLike | None) -> Path:
     return Path(rig).resolve().parent if not isinstance(rig, dict) else Path.cwd()
 
 
-def _as_rig(rig: dict | str | os.PathLike, root: Path | None = None) -> dict:
-    if isinstance(rig, dict):
-        return validate_rig(rig, source="<rig>", root=root)
-    return load_rig(rig)
+def _as_rig(
+    rig: dict | str | os.PathLike, root: Path | None = None, size: str | None = None
+) -> dict:
+    out = validate_rig(rig, source="<rig>", root=root) if isinstance(rig, dict) else load_rig(rig)
+    return out if size is None else resize(out, size, root)
 
 
 def simulate(
@@ -50,14 +43,16 @@ def simulate(
     progress: Progress | None = None,
     variant: str | None = None,
     rig_root: str | os.PathLike | None = None,
+    size: str | None = None,
 ) -> Path:
     """Simulate a capture of ``rig`` into the capture folder ``out``; resume if interrupted.
 
+    ``size`` (``test``, ``demo``, ``full``) resizes the rig first, as the tests and the demo do.
     Returns the capture folder. Raises :class:`BadInput` if ``out`` holds another rig's capture.
     """
     progress = progress or null_progress()
     root = _rig_root(rig, rig_root)
-    rig = _as_rig(rig, root)
+    rig = _as_rig(rig, root, size)
     mod = rigs.get_module(rig["kind"])
     frames = mod.plan_frames(rig)
     ids = [f["id"] for f in frames]
@@ -90,8 +85,8 @@ def fit(
     """Fit the model of a finished capture into the model folder ``out``.
 
     ``rig`` (optional): the same rig with other fitting settings — the tables the kind lists in
-    ``KIND.extra["fit_tables"]`` (slanted edge: ``analysis``) may differ from the capture's rig,
-    nothing else may. Without it the capture's own settings are used.
+    ``KIND.fit_tables`` (slanted edge: ``analysis``) may differ from the capture's rig, nothing
+    else may. Without it the capture's own settings are used.
     """
     progress = progress or null_progress()
     capture = Capture.open(capture_dir)
@@ -101,7 +96,7 @@ def fit(
     if rig is not None:
         source = "<rig>" if isinstance(rig, dict) else str(rig)
         fit_rig = _as_rig(rig)
-        free = set(mod.KIND.extra.get("fit_tables", ()))
+        free = set(mod.KIND.fit_tables)
         for key in sorted(set(fit_rig) | set(capture.rig)):
             if key not in free and key != "name" and fit_rig.get(key) != capture.rig.get(key):
                 raise BadInput(
@@ -117,11 +112,22 @@ def fit(
 def validate(
     capture_dir: str | os.PathLike, model_dir: str | os.PathLike, progress: Progress | None = None
 ) -> dict:
-    """Compare a fitted model against the independent truth of its capture."""
+    """Compare a fitted model against the independent truth of its capture.
+
+    Returns the rig's validation and writes it to ``model_dir/validation.json``.
+    """
     progress = progress or null_progress()
     capture = Capture.open(capture_dir)
     mod = rigs.get_module(capture.kind)
-    return mod.validate(capture, Path(model_dir), progress)
+    model_dir = Path(model_dir)
+    validation = mod.validate(capture, model_dir, progress)
+    write_json(validation_path(model_dir), validation)
+    return validation
+
+
+def validation_path(model_dir: str | os.PathLike) -> Path:
+    """Where :func:`validate` writes its result."""
+    return Path(model_dir) / "validation.json"
 
 
 def run(
@@ -130,14 +136,16 @@ def run(
     progress: Progress | None = None,
     variant: str | None = None,
     rig_root: str | os.PathLike | None = None,
+    size: str | None = None,
 ) -> dict:
     """Simulate, fit, validate and report ``rig`` into ``out``; returns the report summary.
 
-    Layout: ``out/rig.toml``, ``out/capture/``, ``out/model/``, ``out/report/``.
+    Layout: ``out/rig.toml`` (the rig as run, after ``size``), ``out/capture/``,
+    ``out/model/``, ``out/report/``.
     """
     progress = progress or null_progress()
     root = _rig_root(rig, rig_root)
-    rig = _as_rig(rig, root)
+    rig = _as_rig(rig, root, size)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     mod = rigs.get_module(rig["kind"])
@@ -186,12 +194,15 @@ def scene_files() -> list[Path]:
     return sorted(scenes_dir().glob("*.toml"))
 
 
-def resize(rig: dict, size: str) -> dict:
-    """The rig at ``size`` (``test``, ``demo`` or ``full``), via its kind's ``resize``."""
-    if size not in ("test", "demo", "full"):
-        raise ValueError(size)
+def resize(rig: dict, size: str, root: str | os.PathLike | None = None) -> dict:
+    """The rig at ``size`` (``test``, ``demo`` or ``full``), via its kind's ``resize``.
+
+    ``root``: the folder its ``path`` fields are relative to (default: the current folder).
+    """
+    if size not in SIZES:
+        raise BadInput(f"size = {size!r}: expected one of {', '.join(map(repr, SIZES))}")
     mod = rigs.get_module(rig["kind"])
-    return validate_rig(mod.resize(rig, size), source=f"<{rig['name']} at {size} size>")
+    return validate_rig(mod.resize(rig, size), source=f"<{rig['name']} at {size} size>", root=root)
 
 
 def demo(
@@ -200,15 +211,22 @@ def demo(
     progress: Progress | None = None,
     variant: str | None = None,
     scenes: list[str | os.PathLike] | None = None,
+    size: str | None = None,
 ) -> Path:
-    """Run every embedded scene (at demo size unless ``full``) and write ``out/index.md``."""
+    """Run every embedded scene and write ``out/index.md``, the scenes grouped by rig kind.
+
+    ``size``: ``test``, ``demo`` (the default) or ``full`` (also ``full=True``).
+    """
     progress = progress or null_progress()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = [Path(s) for s in scenes] if scenes else scene_files()
     if not files:
         raise BadInput(f"{scenes_dir()}: no scene files (*.toml) found")
-    size = "full" if full else "demo"
+    size = size or ("full" if full else "demo")
+    rigs_in = [(path, load_rig(path)) for path in files]
+    order = {k: i for i, k in enumerate(rigs.kind_names())}
+    rigs_in.sort(key=lambda pr: order[pr[1]["kind"]])  # stable: file order within a kind
     lines = [
         "# Acquisition Lab demo report",
         "",
@@ -216,9 +234,14 @@ def demo(
         "",
     ]
     summaries: list[dict[str, Any]] = []
-    for i, path in enumerate(files):
+    kind_shown = None
+    for i, (path, stored) in enumerate(rigs_in):
         progress.stage(f"scene {path.stem}", i, len(files))
-        rig = resize(load_rig(path), size)
+        rig = resize(stored, size, path.parent)
+        if rig["kind"] != kind_shown:
+            kind_shown = rig["kind"]
+            kind = rigs.get_kind(kind_shown)
+            lines += [f"# {kind.title}", "", kind.doc, ""]
         t0 = time.perf_counter()
         summary = run(rig, out / path.stem, _ScaledProgress(progress), variant, path.parent)
         summary["seconds"] = round(time.perf_counter() - t0, 1)

@@ -17,7 +17,7 @@ import difflib
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -76,16 +76,6 @@ class Field:
 
 
 Schema = dict[str, dict[str, Field]]
-
-
-@dataclass
-class RigKind:
-    """What the rig-file layer needs to know about a rig kind."""
-
-    name: str
-    schema: Schema
-    doc: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 def _fmt(x: float) -> str:
@@ -278,9 +268,8 @@ def validate_rig(data: Any, source: str = "<rig>", root: str | os.PathLike | Non
 
     if problems:
         raise BadInput(problems)
-    check = kind.extra.get("check")
-    if check is not None:
-        cross = check(out)
+    if kind.check is not None:
+        cross = kind.check(out)
         if cross:
             raise BadInput([f"{source}: {p}" for p in cross])
     return out

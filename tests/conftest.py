@@ -78,3 +78,25 @@ def small_physical_rig(
     if scans > 1:
         rig["series"].update(type="repeatability", scans=scans)
     return rig
+
+
+_SCENE_RUNS: dict[str, dict] = {}
+
+
+def run_scene_once(path: Path, tmp_root: Path) -> dict:
+    """Run the scene file ``path`` at test size once per test session; return its summary.
+
+    The scene regression tests, the scene claims and the rig-contract walk all read the same
+    runs, so every scene is simulated once however many tests look at it.
+    """
+    from engine.pipeline import run
+
+    key = str(Path(path).resolve())
+    if key not in _SCENE_RUNS:
+        _SCENE_RUNS[key] = run(path, Path(tmp_root) / Path(path).stem, size="test")
+    return _SCENE_RUNS[key]
+
+
+@pytest.fixture(scope="session")
+def scene_runs_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("scenes")

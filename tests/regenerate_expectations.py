@@ -3,7 +3,8 @@
     .venv/bin/python tests/regenerate_expectations.py [SCENE.toml ...] [--seeds 3]
 
 The expected figure is the scene's own seed; its tolerance comes from the spread over the other
-seeds (see ``scene_figures.tolerance_for``).
+seeds, between the figure's floor and its cap (see ``scene_figures.tolerance_for`` and the
+rig's ``FigureSpec``s).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def main() -> None:
     args = ap.parse_args()
     files = [Path(s) for s in args.scenes] or scene_files()
     for path in files:
-        base = resize(load_rig(path), "test")
+        base = resize(load_rig(path), "test", path.parent)
         runs = []
         for k in range(args.seeds):
             rig = dict(base, seed=base["seed"] + 1000 * k)
@@ -46,7 +47,9 @@ def main() -> None:
             "seed": base["seed"],
             "generated": datetime.date.today().isoformat(),
             "figures": {n: runs[0][n] for n in names},
-            "tolerances": {n: tolerance_for(n, [r[n] for r in runs if n in r]) for n in names},
+            "tolerances": {
+                n: tolerance_for(base["kind"], n, [r[n] for r in runs if n in r]) for n in names
+            },
         }
         out = HERE / "expected" / f"{path.stem}.json"
         out.write_text(json.dumps(expected, indent=2) + "\n")

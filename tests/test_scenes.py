@@ -10,26 +10,22 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, run_scene_once
 from scene_figures import scene_figures
 
-from engine.pipeline import resize, run, scene_files
-from engine.rigfile import load_rig
+from engine.pipeline import run, scene_files
 
 EXPECTED = ROOT / "tests" / "expected"
-_RUNS: dict[str, dict] = {}
 
 
 def _run_scene(path: Path, tmp_root: Path) -> dict:
-    if path.name not in _RUNS:
-        rig = resize(load_rig(path), "test")
-        _RUNS[path.name] = run(rig, tmp_root / path.stem, rig_root=path.parent)
-    return _RUNS[path.name]
+    """The scene at test size, run once per test session (see conftest.run_scene_once)."""
+    return run_scene_once(path, tmp_root)
 
 
 @pytest.fixture(scope="module")
-def tmp_root(tmp_path_factory):
-    return tmp_path_factory.mktemp("scenes")
+def tmp_root(scene_runs_dir):
+    return scene_runs_dir
 
 
 @pytest.mark.parametrize("path", scene_files(), ids=lambda p: p.stem)

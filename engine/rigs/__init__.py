@@ -1,7 +1,10 @@
-"""The registry of rig kinds.
+"""The registry of rig kinds: one line per kind.
 
-Each kind is a subpackage exposing ``KIND`` (a :class:`~engine.rigfile.RigKind`) and the stage
-functions the pipeline calls (see ``engine/pipeline.py`` and README "Adding a rig").
+Each kind is a subpackage exposing ``KIND`` (a :class:`~engine.rigs.contract.RigKind`) and the
+stage functions of :class:`~engine.rigs.contract.RigModule`. A kind is imported on first use
+and checked against the contract then (:func:`~engine.rigs.contract.check_rig_module`); the
+spine (CLI, API, pipeline, demo, tests) loops over :func:`kind_names` and never names a kind.
+See ``docs/adding-a-rig.md``.
 """
 
 from __future__ import annotations
@@ -9,14 +12,19 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-from ..rigfile import RigKind
+from .contract import RigKind, RigVerb, check_rig_module
 
-# kind name -> module path (relative to this package); imported lazily so that loading a rig
-# file does not import numerics or Mitsuba.
+# kind name -> module path (relative to this package); imported lazily so that `--help` and
+# the Blender add-on's registration import a rig's numerics only when they are used.
 _KINDS = {
     "slanted_edge": ".slanted_edge",
     "light_source": ".light_source",
 }
+_checked: dict[str, ModuleType] = {}
+
+
+class RigContractError(TypeError):
+    """A registered rig kind breaks the rig contract (a programming error, not bad input)."""
 
 
 def kind_names() -> list[str]:
@@ -24,8 +32,25 @@ def kind_names() -> list[str]:
 
 
 def get_module(name: str) -> ModuleType:
-    return importlib.import_module(_KINDS[name], __name__)
+    """The rig package of kind ``name``, checked against the contract on first use."""
+    if name not in _checked:
+        module = importlib.import_module(_KINDS[name], __name__)
+        problems = check_rig_module(module, name)
+        if problems:
+            raise RigContractError("; ".join(problems))
+        _checked[name] = module
+    return _checked[name]
 
 
 def get_kind(name: str) -> RigKind:
     return get_module(name).KIND
+
+
+def all_verbs() -> list[tuple[str, RigVerb]]:
+    """Every rig-specific CLI verb as ``(kind, verb)``, in registry order."""
+    return [(k, v) for k in kind_names() for v in get_kind(k).verbs]
+
+
+def api_functions() -> dict[str, object]:
+    """Rig-specific API functions by name (``engine.mtf`` ...)."""
+    return {v.api.__name__: v.api for _, v in all_verbs() if v.api is not None}

@@ -24,7 +24,8 @@ Units everywhere: lengths in mm, irradiance in W/m², radiance in W/(m²·sr), i
 power in W. The mathematics and the measured accuracy are in ``docs/light-source-math.md``.
 """
 
-from ...rigfile import RigKind
+from ..contract import RigKind
+from .figures import FIGURE_SPECS, scene_figures
 from .schema import SCHEMA
 from .stages import (
     calibration,
@@ -41,7 +42,10 @@ KIND = RigKind(
     name="light_source",
     schema=SCHEMA,
     doc="Near-field light field of a luminaire through basis-function filters (thesis ch. 6).",
-    extra={"check": check_rig, "fit_tables": ()},
+    label="Light Source",
+    check=check_rig,
+    figures=scene_figures,
+    figure_specs=FIGURE_SPECS,
 )
 
 __all__ = [

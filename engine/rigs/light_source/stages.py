@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ...atomic import write_json
 from ...errors import BadInput
 
 _PASS_CACHE: dict[str, dict] = {}
@@ -465,7 +464,6 @@ def validate(capture, model_dir: Path, progress) -> dict:
         "photon_test": photon,
         "total_power_w": index["results"]["total_power_w"],
     }
-    write_json(model_dir / "validation.json", summary)
     progress.update(1.0, "validated")
     return summary
 

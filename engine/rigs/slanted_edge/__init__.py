@@ -9,8 +9,10 @@ true target geometry (edge angle, slant, planes) in every mode.
 
 from __future__ import annotations
 
-from ...rigfile import RigKind
-from .schema import SCHEMA
+from ..contract import PresetGroup, RigKind
+from .cli import MTF_VERB
+from .figures import FIGURE_SPECS, scene_figures
+from .schema import SCANNER_PRESETS, SCHEMA
 from .stages import (
     calibration,
     check_rig,
@@ -26,7 +28,19 @@ KIND = RigKind(
     name="slanted_edge",
     schema=SCHEMA,
     doc="MTF of a 3D range scanner from a scan of a slanted edge (thesis ch. 4).",
-    extra={"check": check_rig, "fit_tables": ("analysis",)},
+    label="Slanted Edge",
+    check=check_rig,
+    fit_tables=("analysis",),
+    figures=scene_figures,
+    figure_specs=FIGURE_SPECS,
+    verbs=(MTF_VERB,),
+    presets=(
+        PresetGroup(
+            "scanner",
+            "the laser range scanners of the thesis (§4.5.3, fig. 4.11)",
+            {name: {"scanner": values} for name, values in SCANNER_PRESETS.items()},
+        ),
+    ),
 )
 
 __all__ = [

@@ -1,26 +1,23 @@
-"""The ``mtf`` verb of ``python -m engine``."""
+"""The ``mtf`` verb of ``python -m engine``: the analysis of a real scan file (no capture)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 
+from ..contract import RigVerb
+from .api import mtf
+from .schema import SCHEMA
 
-def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "mtf",
-        help="MTF of a 3D scanner from one scan of a slanted edge (PLY range grid or .npy)",
-        description="Analyse one scan of a slanted edge (thesis ch. 4): PLY range grid (ASCII or "
-        "binary), PLY point list with obj_info num_cols/num_rows, or .npy HxWx3 in mm with "
-        "NaN holes. Prints the main figures; --json writes the full report.",
-    )
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scan", help="scan file (.ply or .npy)")
     p.add_argument("--json", dest="json_out", default=None, help="write the report as JSON here")
     p.add_argument("--plot", dest="plot_out", default=None, help="write the MTF plot (PNG) here")
     p.add_argument("--edge", choices=("auto", "vertical", "horizontal"), default="auto")
     p.add_argument(
         "--estimator",
-        choices=("lsf", "thesis"),
+        choices=SCHEMA["analysis"]["estimator"].choices,
         default="lsf",
         help="lsf (default, bias measured away) or the thesis' ratio of spectra",
     )
@@ -28,9 +25,7 @@ def add_parser(sub) -> None:
     p.add_argument("--progress", choices=("auto", "bar", "json", "none"), default="none")
 
 
-def dispatch(args: argparse.Namespace, progress) -> int:
-    from .api import mtf
-
+def run(args: argparse.Namespace, progress) -> int:
     if not 0 <= args.bins_log2 <= 16:
         from ...errors import BadInput
 
@@ -62,3 +57,15 @@ def dispatch(args: argparse.Namespace, progress) -> int:
         for w in report.get("warnings", []):
             print(f"warning: {w}")
     return 0
+
+
+MTF_VERB = RigVerb(
+    name="mtf",
+    help="MTF of a 3D scanner from one scan of a slanted edge (PLY range grid or .npy)",
+    description="Analyse one scan of a slanted edge (thesis ch. 4): PLY range grid (ASCII or "
+    "binary), PLY point list with obj_info num_cols/num_rows, or .npy HxWx3 in mm with "
+    "NaN holes. Prints the main figures; --json writes the full report.",
+    add_arguments=add_arguments,
+    run=run,
+    api=mtf,
+)

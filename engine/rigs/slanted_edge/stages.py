@@ -506,7 +506,6 @@ def validate(capture, model_dir: Path, progress) -> dict:
             for s in index["results"]["series"]
         ],
     }
-    write_json(model_dir / "validation.json", summary)
     return summary
 
 
