@@ -34,6 +34,11 @@ class Field:
 
     ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``path``, ``float_list``,
     ``str_list``. ``path`` values are relative to the rig file's folder and may not leave it.
+
+    ``active_when`` says in which rigs the key is used at all, as ``(("table.key", (value,
+    ...)), ...)``: every named key must hold one of its values (``None``: always used). The
+    key stays in the rig file either way; a user interface greys out an inactive one
+    (:func:`field_active`).
     """
 
     kind: str
@@ -45,6 +50,7 @@ class Field:
     min_len: int = 0
     max_len: int | None = None
     label: str = ""
+    active_when: tuple[tuple[str, tuple], ...] | None = None
 
     @property
     def required(self) -> bool:
@@ -76,6 +82,19 @@ class Field:
 
 
 Schema = dict[str, dict[str, Field]]
+
+
+def field_active(f: Field, rig: dict) -> bool:
+    """Whether ``rig`` uses the key ``f`` describes (see :attr:`Field.active_when`).
+
+    ``rig`` may be a partial rig: a condition on a table or key it lacks counts as met.
+    """
+    for path, allowed in f.active_when or ():
+        section, _, key = path.partition(".")
+        table = rig.get(section)
+        if isinstance(table, dict) and key in table and table[key] not in allowed:
+            return False
+    return True
 
 
 @dataclass

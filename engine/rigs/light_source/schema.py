@@ -30,12 +30,19 @@ SCHEMA: dict[str, dict[str, Field]] = {
             doc="preset: one of the built-in luminaires; file: a luminaire description (JSON, "
             "see docs/light-source.md) such as Blender's export of a collection or light.",
         ),
-        "preset": Field("str", "flashlight", choices=LUMINAIRE_PRESETS, label="Preset"),
+        "preset": Field(
+            "str",
+            "flashlight",
+            choices=LUMINAIRE_PRESETS,
+            label="Preset",
+            active_when=(("luminaire.source", ("preset",)),),
+        ),
         "file": Field(
             "path",
             "luminaire.json",
             label="Luminaire file",
             doc="source = file: the luminaire description, relative to the rig file.",
+            active_when=(("luminaire.source", ("file",)),),
         ),
         "power_w": Field(
             "float",
@@ -82,6 +89,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             1.0,
             label="Screen albedo",
             doc="Setup B: the diffuse screen's reflectance.",
+            active_when=(("setup.type", ("B",)),),
         ),
     },
     "filter": {
@@ -121,8 +129,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
             8192,
             label="Camera width",
             doc="Setup B: the camera above the screen (Setup A: the sensor is M).",
+            active_when=(("setup.type", ("B",)),),
         ),
-        "height_px": Field("int", 1024, 16, 8192, label="Camera height"),
+        "height_px": Field(
+            "int", 1024, 16, 8192, label="Camera height", active_when=(("setup.type", ("B",)),)
+        ),
         "height_mm": Field(
             "float",
             600.0,
@@ -130,6 +141,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             20000.0,
             label="Camera height above M",
             doc="Setup B: distance of the camera from the screen's centre.",
+            active_when=(("setup.type", ("B",)),),
         ),
         "tilt_deg": Field(
             "float",
@@ -139,6 +151,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             label="Camera tilt",
             doc="Setup B: the camera looks at the screen from above at this angle "
             "off the screen normal.",
+            active_when=(("setup.type", ("B",)),),
         ),
         "exposures": Field(
             "int",

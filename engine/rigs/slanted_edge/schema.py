@@ -109,9 +109,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
             2000.0,
             label="Baseline",
             doc="Distance between laser and camera centres.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
-        "camera_width_px": Field("int", 640, 16, 4096, label="Camera width"),
-        "camera_height_px": Field("int", 480, 16, 4096, label="Camera height"),
+        "camera_width_px": Field(
+            "int",
+            640,
+            16,
+            4096,
+            label="Camera width",
+            active_when=(("scanner.mode", ("physical",)),),
+        ),
+        "camera_height_px": Field(
+            "int",
+            480,
+            16,
+            4096,
+            label="Camera height",
+            active_when=(("scanner.mode", ("physical",)),),
+        ),
         "fov_deg": Field(
             "float",
             10.4,
@@ -119,6 +134,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             90.0,
             label="Field of view",
             doc="Horizontal field of view of the camera.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "laser_sigma_mm": Field(
             "float",
@@ -128,6 +144,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             label="Laser line width (sigma)",
             doc="Gaussian sigma of the laser line's profile at the target. "
             "Below about one pixel pitch the stripe peak locks to pixels.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "sweep_positions": Field(
             "int",
@@ -136,6 +153,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             4096,
             label="Sweep positions",
             doc="Number of laser-plane positions over the camera's vertical field (grid rows).",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "peak_estimator": Field(
             "str",
@@ -143,6 +161,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             choices=PEAK_ESTIMATORS,
             label="Stripe peak estimator",
             doc="Sub-pixel estimator of the stripe peak per camera line.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "full_well_e": Field(
             "float",
@@ -151,6 +170,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             1e7,
             label="Full well",
             doc="Electrons at saturation (shot noise follows from it).",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "exposure": Field(
             "float",
@@ -159,9 +179,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
             100.0,
             label="Exposure",
             doc="Stripe peak on a white target as a fraction of full well.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "read_noise_e": Field(
-            "float", 10.0, 0.0, 1e5, label="Read noise", doc="Read noise in electrons (rms)."
+            "float",
+            10.0,
+            0.0,
+            1e5,
+            label="Read noise",
+            doc="Read noise in electrons (rms).",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "speckle_contrast": Field(
             "float",
@@ -170,8 +197,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
             1.0,
             label="Speckle contrast",
             doc="Std/mean of the multiplicative speckle of the laser.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
-        "bit_depth": Field("int", 10, 1, 16, label="Bit depth"),
+        "bit_depth": Field(
+            "int", 10, 1, 16, label="Bit depth", active_when=(("scanner.mode", ("physical",)),)
+        ),
         "roi_fraction": Field(
             "float",
             1.0,
@@ -181,6 +211,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             doc="Fraction of the camera's width, height and sweep positions (or "
             "of the known-answer grid) scanned, centred on the axis; the point "
             "spacing stays, so the MTF does too. Demo and tests use it.",
+            active_when=(("scanner.mode", ("physical", "known_answer")),),
         ),
         "spp": Field(
             "int",
@@ -189,6 +220,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             1024,
             label="Samples per pixel",
             doc="Mitsuba samples per pixel per stripe image.",
+            active_when=(("scanner.mode", ("physical",)),),
         ),
         "grid_cols": Field(
             "int",
@@ -197,9 +229,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
             4096,
             label="Grid columns",
             doc="known_answer mode: columns of the range grid.",
+            active_when=(("scanner.mode", ("known_answer",)),),
         ),
         "grid_rows": Field(
-            "int", 400, 8, 4096, label="Grid rows", doc="known_answer mode: rows of the range grid."
+            "int",
+            400,
+            8,
+            4096,
+            label="Grid rows",
+            doc="known_answer mode: rows of the range grid.",
+            active_when=(("scanner.mode", ("known_answer",)),),
         ),
         "spacing_mm": Field(
             "float",
@@ -208,12 +247,14 @@ SCHEMA: dict[str, dict[str, Field]] = {
             100.0,
             label="Point spacing",
             doc="known_answer mode: grid spacing at the edge.",
+            active_when=(("scanner.mode", ("known_answer",)),),
         ),
         "scan_file": Field(
             "path",
             "scan.ply",
             label="Scan file",
             doc="file mode: a PLY range grid or .npy HxWx3 array (mm, NaN holes).",
+            active_when=(("scanner.mode", ("file",)),),
         ),
     },
     "known_answer": {
@@ -224,6 +265,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             100.0,
             label="PSF sigma",
             doc="Lateral Gaussian PSF; the true MTF is exp(-2 pi^2 sigma^2 f^2).",
+            active_when=(("scanner.mode", ("known_answer",)),),
         ),
         "noise_mm": Field(
             "float",
@@ -232,12 +274,14 @@ SCHEMA: dict[str, dict[str, Field]] = {
             100.0,
             label="Range noise",
             doc="Gaussian range noise (rms) added after the blur.",
+            active_when=(("scanner.mode", ("known_answer",)),),
         ),
         "area_sampling": Field(
             "bool",
             False,
             label="Area sampling",
             doc="Average depth over each grid cell instead of point sampling.",
+            active_when=(("scanner.mode", ("known_answer",)),),
         ),
     },
     "postprocess": {
@@ -289,7 +333,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
             "(one parameter over a list of values).",
         ),
         "scans": Field(
-            "int", 1, 1, 200, label="Scans per setting", doc="Scans per setting (repeatability: N)."
+            "int",
+            1,
+            1,
+            200,
+            label="Scans per setting",
+            doc="Scans per setting (repeatability: N).",
+            active_when=(("series.type", ("repeatability", "sweep")),),
         ),
         "jitter_deg": Field(
             "float",
@@ -298,6 +348,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
             5.0,
             label="Pose jitter (deg)",
             doc="Std of random rotation changes between repeated scans.",
+            active_when=(("series.type", ("repeatability", "sweep")),),
         ),
         "jitter_mm": Field(
             "float",
@@ -306,15 +357,21 @@ SCHEMA: dict[str, dict[str, Field]] = {
             50.0,
             label="Pose jitter (mm)",
             doc="Std of random position changes between repeated scans.",
+            active_when=(("series.type", ("repeatability", "sweep")),),
         ),
         "parameter": Field(
-            "str", "target.edge_angle_deg", choices=SWEEP_PARAMETERS, label="Sweep parameter"
+            "str",
+            "target.edge_angle_deg",
+            choices=SWEEP_PARAMETERS,
+            label="Sweep parameter",
+            active_when=(("series.type", ("sweep",)),),
         ),
         "values": Field(
             "str_list",
             [],
             label="Sweep values",
             doc='Values of the sweep parameter, written as strings (e.g. "80").',
+            active_when=(("series.type", ("sweep",)),),
         ),
     },
 }
