@@ -1,8 +1,10 @@
 """Acquisition Lab's Blender user interface: properties, operators, panels and the job runner.
 
-Everything is registered from the module-level :data:`CLASSES` list, in order; :func:`register`
-and :func:`unregister` may be called any number of times in turn and leave no classes, timers,
-properties or hooks behind (the job runner's timer is stopped and its process ended).
+The rigs come from the registry :data:`.rigs.RIGS` (one :class:`.rig_template.BlenderRig` per
+kind); nothing here names a rig. Everything is registered from the module-level
+:data:`CLASSES` list, in order; :func:`register` and :func:`unregister` may be called any number
+of times in turn and leave no classes, timers, properties or hooks behind (the job runner's
+timer is stopped and its process ended).
 """
 
 from __future__ import annotations
@@ -10,25 +12,23 @@ from __future__ import annotations
 import bpy
 from bpy.props import PointerProperty
 
-from . import jobs, light_source, ops, panels, props, schema_props, slanted_edge
+from . import jobs, ops, panels, props, schema_props
+from .rigs import RIGS
 
 GENERATED_CLASSES, KIND_CLASSES = schema_props.build_classes(
-    {slanted_edge.KIND: slanted_edge.EXTRA_PROPS}
+    {rig.kind: dict(rig.extra_props) for rig in RIGS}
 )
 SCENE_CLASS = props.make_scene_class(KIND_CLASSES)
 
 CLASSES = [
-    *slanted_edge.PROPERTY_CLASSES,
-    *light_source.PROPERTY_CLASSES,
+    *(cls for rig in RIGS for cls in rig.property_classes),
     *GENERATED_CLASSES,
     SCENE_CLASS,
     *props.CLASSES,
     *ops.CLASSES,
-    *slanted_edge.CLASSES,
-    *light_source.CLASSES,
+    *(cls for rig in RIGS for cls in rig.operator_classes),
     *panels.CLASSES,
-    *slanted_edge.PANEL_CLASSES,
-    *light_source.PANEL_CLASSES,
+    *(cls for rig in RIGS for cls in rig.panel_classes),
 ]
 
 
@@ -44,14 +44,16 @@ def register() -> None:
         name="Acquisition Lab job",
         description="The running or last Acquisition Lab job",
     )
-    slanted_edge.install_hooks()
-    light_source.register_props()
+    for rig in RIGS:
+        if rig.register is not None:
+            rig.register()
 
 
 def unregister() -> None:
     jobs.shutdown()
-    slanted_edge.remove_hooks()
-    light_source.unregister_props()
+    for rig in reversed(RIGS):
+        if rig.unregister is not None:
+            rig.unregister()
     for owner, name in ((bpy.types.WindowManager, "acqlab_job"), (bpy.types.Scene, "acqlab")):
         if hasattr(owner, name):
             delattr(owner, name)

@@ -43,6 +43,7 @@ from pathlib import Path
 
 import bpy
 
+from ..engine.runs import job_args
 from .props import EXTENSION_DIR
 
 POLL_INTERVAL_S = 0.2
@@ -64,6 +65,38 @@ class JobSpec:
     variant: str = "auto"
     threads: int = 0
     on_done: Callable | None = None
+
+
+def rig_job_spec(
+    verb: str,
+    run_dir: str | os.PathLike,
+    *,
+    title: str,
+    fit_rig: str | os.PathLike | None = None,
+    workers: int = 1,
+    dask_scheduler: str = "",
+    variant: str = "auto",
+    threads: int = 0,
+    scene_name: str = "",
+    on_done: Callable | None = None,
+) -> JobSpec:
+    """The job of a rig verb (``run``, ``simulate``, ``fit``, ``validate``) in a run folder.
+
+    The command line is ``engine.runs.job_args``: ``--workers N`` (N > 1) and
+    ``--dask-scheduler ADDRESS`` (when set) go to the verbs that simulate. The log goes into the
+    run folder.
+    """
+    return JobSpec(
+        title=title,
+        args=job_args(
+            verb, run_dir, fit_rig=fit_rig, workers=workers, dask_scheduler=dask_scheduler
+        ),
+        scene_name=scene_name,
+        log_dir=str(run_dir),
+        variant=variant,
+        threads=threads,
+        on_done=on_done,
+    )
 
 
 @dataclass

@@ -1,18 +1,22 @@
-"""Operators of the Lab panel: load/save rig scene files, jobs (run, doctor), cancel, images.
+"""Operators of the Lab panel (load/save rig scene files, run, doctor, cancel, images) and the
+one path every rig job takes.
 
-Operators stay thin: each calls the engine's API (``engine.rigfile``) or starts an engine job
-(:mod:`.jobs`), reports problems with ``self.report({"ERROR"}, ...)`` and returns
-``{"CANCELLED"}``. Rig kinds hook in kind-specific steps through :data:`BEFORE_STAGE` (e.g. take
-the slanted-edge target object's placement into the rig) and :data:`AFTER_LOAD` (e.g. move that
-object to the loaded placement).
+Operators stay thin: each calls the engine's API (``engine.rigfile``, ``engine.runs``) or starts
+an engine job (:mod:`.jobs`), reports problems with ``self.report({"ERROR"}, ...)`` and returns
+``{"CANCELLED"}``. Rig-specific steps come from the rig's record (:mod:`.rigs`): its
+``before_stage`` (objects → rig, e.g. the slanted-edge target's placement), ``after_load`` and
+``after_run`` hooks.
+
+Every job button of every rig is a :class:`RigJobOperator` and goes through
+:func:`start_rig_job`: ``run`` and ``simulate`` stage the rig into its run folder
+(:func:`prepare_run`, ``engine.runs.prepare_run``); ``fit`` and ``validate`` work on the last
+capture of that folder, ``fit`` with the staged values of the kind's fit tables.
 """
 
 from __future__ import annotations
 
+import functools
 import os
-import re
-import shutil
-from collections.abc import Callable
 from pathlib import Path
 
 import bpy
@@ -20,19 +24,22 @@ from bpy.props import StringProperty
 from bpy.types import Operator
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
+from ..engine import rigs as engine_rigs
+from ..engine import runs
 from ..engine.errors import BadInput
 from ..engine.rigfile import dumps_rig, load_rig, save_rig
 from . import jobs, rig_bridge
 from .props import EXTENSION_DIR, output_root
 
-# kind -> fn(context, group) -> list of warnings; may raise BadInput
-BEFORE_STAGE: dict[str, Callable] = {}
-# kind -> fn(context, group) -> None, after a rig file was loaded into the staging
-AFTER_LOAD: dict[str, Callable] = {}
-# kind -> fn(scene, result) -> message, in the main thread after a successful Run job
-AFTER_RUN: dict[str, Callable] = {}
-
 SCENES_DIR = EXTENSION_DIR / "scenes"
+slug = runs.slug
+
+
+def record(kind: str):
+    """The Blender record of a rig kind (None if the extension has none)."""
+    from . import rigs  # the rig packages import this module
+
+    return rigs.get(kind)
 
 
 def report_problems(op: Operator, exc: BadInput) -> set[str]:
@@ -47,17 +54,20 @@ def active_group(context):
 
 
 def sync_from_objects(context, group) -> list[str]:
-    hook = BEFORE_STAGE.get(type(group).acqlab_kind)
-    return hook(context, group) if hook else []
-
-
-def slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")[:60] or "rig"
+    rec = record(type(group).acqlab_kind)
+    return rec.before_stage(context, group) if rec and rec.before_stage else []
 
 
 def job_settings(context) -> dict:
+    """The lab settings every job takes (variant, threads, workers, Dask scheduler)."""
     s = context.scene.acqlab
-    return {"variant": s.variant, "threads": s.threads, "scene_name": context.scene.name}
+    return {
+        "variant": s.variant,
+        "threads": s.threads,
+        "workers": s.workers,
+        "dask_scheduler": s.dask_scheduler,
+        "scene_name": context.scene.name,
+    }
 
 
 def runs_synchronously() -> bool:
@@ -85,69 +95,89 @@ def start_job(op: Operator, spec: jobs.JobSpec) -> set[str]:
 
 
 def prepare_run(context, group) -> tuple[dict, Path, list[str]]:
-    """Stage the rig for a job: objects → rig, validate, choose the run folder, write rig.toml.
-
-    The run folder is ``<output folder>/<rig name>`` — or ``<rig name>-2`` and so on when that
-    one holds a different rig — so jobs of the same rig resume, and others never clash. Files a
-    ``path`` field names are copied into ``inputs/`` of the run folder, since a rig file's paths
-    are relative to its own folder.
-    """
+    """Stage the rig for a job: objects → rig, validate, then ``engine.runs.prepare_run`` (run
+    folder ``<output folder>/<rig name>[-N]``, ``inputs/`` copies, ``rig.toml``)."""
     warnings = sync_from_objects(context, group)
     root = rig_bridge.rig_root(group)
-    rig = rig_bridge.staged_rig(group, root=root)
-    copies: list[tuple[Path, str]] = []
-    for section in rig_bridge.sections(group):
-        fields = type(getattr(group, section)).acqlab_fields
-        for key, field in fields.items():
-            if field.kind != "path":
-                continue
-            source = (root or Path.cwd()) / rig[section][key]
-            if source.is_file():
-                rel = f"inputs/{source.name}"
-                copies.append((source, rel))
-                rig[section][key] = rel
-    base = output_root(context.scene.acqlab) / slug(rig["name"])
-    for n in range(1, 1000):
-        run_dir = base if n == 1 else base.with_name(f"{base.name}-{n}")
-        rig_path = run_dir / "rig.toml"
-        if not rig_path.exists():
-            break
-        try:
-            if load_rig(rig_path) == rig:
-                break
-        except BadInput:
-            continue
-    else:
-        raise BadInput(f"{base}: 999 run folders of other rigs: clean up the output folder")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    for source, rel in copies:
-        target = run_dir / rel
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if not target.exists() or target.stat().st_size != source.stat().st_size:
-            shutil.copyfile(source, target)
-    if not rig_path.exists():
-        save_rig(rig, rig_path)
+    staged = rig_bridge.staged_rig(group, root=root)
+    rig, run_dir, more = runs.prepare_run(staged, root, output_root(context.scene.acqlab))
     group.run_dir = str(run_dir)
-    return rig, run_dir, warnings
+    return rig, run_dir, warnings + more
 
 
-def start_rig_job(op, context, group, title: str, make_args, on_done=None) -> set[str]:
-    """Stage ``group``'s rig (:func:`prepare_run`) and start the engine job
-    ``make_args(run_dir)`` on it; the one path every rig button takes."""
+def fit_tables(kind: str) -> tuple[str, ...]:
+    """The tables a refit may take from the staging (the engine kind's fit tables)."""
+    k = engine_rigs.get_kind(kind)
+    return tuple(getattr(k, "fit_tables", None) or k.extra.get("fit_tables", ()))
+
+
+def _after_job(kind: str, verb: str, scene, result) -> str:
+    rec = record(kind)
+    if rec is None or rec.after_run is None or scene is None:
+        return ""
+    return rec.after_run(scene, getattr(scene.acqlab, kind), verb, result)
+
+
+def start_rig_job(op, context, verb: str, *, group=None, title: str | None = None) -> set[str]:
+    """Start the rig job ``verb`` (``run``, ``simulate``, ``fit``, ``validate``) of ``group``
+    (default: the active rig); the one path every rig button takes.
+
+    ``run``/``simulate`` stage the rig into its run folder first; ``fit``/``validate`` need the
+    capture (and ``validate`` the model) of the last run folder.
+    """
+    group = group if group is not None else active_group(context)
+    kind = type(group).acqlab_kind
+    title = title or verb.capitalize()
     try:
-        rig, run_dir, warnings = prepare_run(context, group)
+        if verb in ("run", "simulate"):
+            rig, run_dir, warnings = prepare_run(context, group)
+            fit_rig = None
+        else:
+            run_dir = Path(group.run_dir) if group.run_dir else None
+            if run_dir is None or not (run_dir / "capture" / "capture.json").is_file():
+                op.report({"ERROR"}, "no capture of this rig yet: press Simulate first")
+                return {"CANCELLED"}
+            if verb == "validate" and not (run_dir / "model" / "model.json").is_file():
+                op.report({"ERROR"}, "no model of this capture yet: fit it first")
+                return {"CANCELLED"}
+            rig, warnings, fit_rig = load_rig(run_dir / "rig.toml"), [], None
+            if verb == "fit":
+                # the staged values of the fit tables apply without simulating again
+                staged = rig_bridge.staged_rig(group, root=rig_bridge.rig_root(group))
+                fit_rig = runs.write_fit_rig(run_dir, staged, fit_tables(kind))
     except BadInput as exc:
         return report_problems(op, exc)
     for warning in warnings:
         op.report({"WARNING"}, warning)
-    spec = jobs.JobSpec(
+    spec = jobs.rig_job_spec(
+        verb,
+        run_dir,
         title=f"{title} {rig['name']}",
-        args=make_args(run_dir),
-        log_dir=str(run_dir),
-        on_done=on_done,
+        fit_rig=fit_rig,
+        on_done=functools.partial(_after_job, kind, verb),
         **job_settings(context),
     )
     return start_job(op, spec)
+
+
+class RigJobOperator:
+    """Base of every rig job button: shown while no job runs; stages and starts ``acqlab_verb``
+    on the rig ``acqlab_kind`` (empty: the Lab's active rig). Subclass with ``Operator``."""
+
+    bl_options = {"REGISTER"}
+    acqlab_verb = "run"
+    acqlab_kind = ""
+    acqlab_title = ""  # the job's title (default: the button's label)
+
+    @classmethod
+    def poll(cls, context):
+        return not jobs.is_running()
+
+    def execute(self, context):
+        kind = self.acqlab_kind or context.scene.acqlab.kind
+        group = getattr(context.scene.acqlab, kind)
+        title = self.acqlab_title or self.bl_label
+        return start_rig_job(self, context, self.acqlab_verb, group=group, title=title)
 
 
 # -- rig files -------------------------------------------------------------------------------
@@ -179,9 +209,9 @@ class ACQLAB_OT_load_rig(Operator, ImportHelper):
             group = getattr(settings, rig["kind"])
             rig_bridge.stage_rig(group, rig, filepath=path.resolve())
             settings.kind = rig["kind"]
-            hook = AFTER_LOAD.get(rig["kind"])
-            if hook:
-                hook(context, group)
+            rec = record(rig["kind"])
+            if rec is not None and rec.after_load is not None:
+                rec.after_load(context, group)
         except BadInput as exc:
             return report_problems(self, exc)
         self.report({"INFO"}, f"loaded {rig['kind']} rig {rig['name']!r} from {path}")
@@ -272,27 +302,13 @@ class ACQLAB_OT_copy_rig(Operator):
 # -- jobs ------------------------------------------------------------------------------------
 
 
-class ACQLAB_OT_run_rig(Operator):
+class ACQLAB_OT_run_rig(RigJobOperator, Operator):
     """Simulate, fit, validate and report the staged rig (python -m engine run)"""
 
     bl_idname = "acqlab.run_rig"
     bl_label = "Run Rig"
-    bl_options = {"REGISTER"}
-
-    @classmethod
-    def poll(cls, context):
-        return not jobs.is_running()
-
-    def execute(self, context):
-        group = active_group(context)
-        return start_rig_job(
-            self,
-            context,
-            group,
-            "Run",
-            lambda d: ["run", str(d / "rig.toml"), "--out", str(d)],
-            on_done=AFTER_RUN.get(context.scene.acqlab.kind),
-        )
+    acqlab_verb = "run"
+    acqlab_title = "Run"
 
 
 class ACQLAB_OT_doctor(Operator):
@@ -307,8 +323,14 @@ class ACQLAB_OT_doctor(Operator):
         return not jobs.is_running()
 
     def execute(self, context):
+        s = context.scene.acqlab
         spec = jobs.JobSpec(
-            title="Doctor", args=["doctor", "--json"], progress_json=False, **job_settings(context)
+            title="Doctor",
+            args=["doctor", "--json"],
+            progress_json=False,
+            variant=s.variant,
+            threads=s.threads,
+            scene_name=context.scene.name,
         )
         return start_job(self, spec)
 

@@ -1,6 +1,6 @@
 """The "Acquisition Lab" sidebar tab of the 3D viewport: the Lab panel and its Jobs box.
 
-Rig panels (e.g. :mod:`.slanted_edge`) follow it in the same tab.
+Rig panels (``rigs/<kind>/panels.py``) follow it in the same tab.
 """
 
 from __future__ import annotations
@@ -99,6 +99,8 @@ class VIEW3D_PT_acqlab_lab(Panel):
         col.prop(settings, "output_dir")
         col.prop(settings, "variant")
         col.prop(settings, "threads")
+        col.prop(settings, "workers")
+        col.prop(settings, "dask_scheduler")
 
         box = layout.box()
         box.label(text="Rig scene file", icon="FILE")

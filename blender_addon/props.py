@@ -1,7 +1,7 @@
 """Lab settings and job state.
 
-- ``scene.acqlab`` (:func:`make_scene_class`): output folder, Mitsuba variant, threads, the
-  active rig kind and one staging group per rig kind (``scene.acqlab.slanted_edge`` ...; see
+- ``scene.acqlab`` (:func:`make_scene_class`): output folder, Mitsuba variant, threads,
+  workers, Dask scheduler, the active rig kind and one staging group per rig kind (``scene.acqlab.slanted_edge`` ...; see
   :mod:`.schema_props`). Saved with the .blend.
 - ``window_manager.acqlab_job`` (:class:`ACQLAB_PG_job`): the running or last job, as the
   panel shows it. Window-manager properties are not saved in .blend files, which is right for
@@ -80,6 +80,21 @@ def make_scene_class(kind_classes: dict[str, type]) -> type:
             default=0,
             min=0,
             max=1024,
+        ),
+        "workers": IntProperty(
+            name="Workers",
+            description="Local worker processes that simulate frames (1: in the engine's own "
+            "process); passed to the engine as --workers when more than 1",
+            default=1,
+            min=1,
+            max=1024,
+        ),
+        "dask_scheduler": StringProperty(
+            name="Dask scheduler",
+            description="Address of a Dask distributed scheduler that simulates frames (e.g. "
+            "tcp://host:8786; the capture folder must be on a filesystem its workers share); "
+            "empty: no cluster. Passed to the engine as --dask-scheduler",
+            default="",
         ),
     }
     for kind, cls in kind_classes.items():

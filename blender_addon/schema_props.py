@@ -1,7 +1,9 @@
 """PropertyGroups generated from the engine's rig schemas.
 
 For every rig kind and every table of its schema one PropertyGroup is made whose properties are
-the table's keys (same names), with the Field's label, doc, min/max and choices. So the Blender
+the table's keys (same names), with the Field's label, doc, min/max and choices. Panels grey
+out the keys that the Field's ``active_when`` says the staged rig does not use
+(:func:`..rig_template.draw_table`). So the Blender
 staging of a rig and its rig file hold the same keys by construction; :mod:`.rig_bridge` moves
 values between them.
 
@@ -90,13 +92,13 @@ def _precision(field: Field) -> int:
     return max(2, min(5, decimals + 1))
 
 
-# (kind, section) -> fn(section_group, context): called when a staged value changes, e.g. to
-# move the slanted-edge target object along with its placement. Filled by the rig modules.
-UPDATE_HOOKS: dict[tuple[str, str], object] = {}
-
-
 def _on_update(self, context) -> None:
-    hook = UPDATE_HOOKS.get((type(self).acqlab_kind, type(self).acqlab_section))
+    # A staged value changed: the rig's update hook for this table (e.g. the slanted-edge
+    # target object follows its placement), looked up in the rig's record.
+    from .rigs import get
+
+    rec = get(type(self).acqlab_kind)
+    hook = rec.update_hooks.get(type(self).acqlab_section) if rec is not None else None
     if hook is not None:
         hook(self, context)
 

@@ -1,4 +1,4 @@
-"""Import a light-source model folder as a Blender "light-field light" (thesis §6.6.2, eq. 6.13).
+"""Build a light-source model folder as a Blender "light-field light" (thesis §6.6.2, eq. 6.13).
 
 Structure of the imported light (all inside the collection "Acquisition Lab"):
 
@@ -30,6 +30,9 @@ linear in the candela values, independent of the profile's shape), so the far-fi
 One strength control: the empty's custom property ``acqlab_strength`` (1 = the measured
 power); every light's ``energy`` follows it through a driver.
 
+The model folder is read by ``engine/rigs/light_source/model_reader.py`` (no bpy); this module
+only turns its result into Blender data.
+
 EEVEE ignores light node trees: :func:`import_light` with ``mode="plain"`` makes plain spot
 lights instead (per filter centre: aimed at the centre of its gobo, a cone with the solid angle
 of the gobo image, the spot's measured power and mean colour) — a coarse stand-in.
@@ -37,14 +40,15 @@ of the gobo image, the spot's measured power and mean colour) — a coarse stand
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import bpy
 from mathutils import Matrix, Vector
 
-from .lab_objects import lab_collection
+from ....engine.errors import BadInput
+from ....engine.rigs.light_source.model_reader import read_light_index
+from ...lab_objects import lab_collection
 
 GOBO_GROUP = "AcqLab Gobo Projection"
 STRENGTH_PROP = "acqlab_strength"
@@ -57,10 +61,6 @@ IES_WATTS_PER_UNIT = 18.0 * math.pi**2
 LF_TO_LOCAL = Matrix(((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)))
 
 
-class ImportProblem(Exception):
-    """The model folder cannot be imported (the message says why)."""
-
-
 def lf_to_local(p_mm) -> Vector:
     """A light-field point (mm) in the empty's local frame (m)."""
     return LF_TO_LOCAL @ Vector(p_mm) / MM_PER_M
@@ -69,30 +69,6 @@ def lf_to_local(p_mm) -> Vector:
 def local_to_lf(p_m) -> Vector:
     """Inverse of :func:`lf_to_local`: the empty's local point (m) → light-field (mm)."""
     return LF_TO_LOCAL.transposed() @ Vector(p_m) * MM_PER_M
-
-
-def read_index(model_dir: str | Path) -> dict:
-    """``model.json`` of a light-source model folder (only the parts the import needs)."""
-    path = Path(model_dir) / "model.json"
-    try:
-        index = json.loads(path.read_text())
-    except OSError as exc:
-        raise ImportProblem(f"{path}: cannot read ({exc.strerror or exc})") from None
-    except ValueError as exc:
-        raise ImportProblem(f"{path}: not JSON ({exc})") from None
-    if index.get("kind") != "light_source":
-        raise ImportProblem(f"{path}: kind = {index.get('kind')!r}: expected 'light_source'")
-    res = index.get("results") or {}
-    spots = res.get("spots")
-    if not isinstance(spots, list) or not spots:
-        raise ImportProblem(f"{path}: results.spots: missing or empty")
-    for i, s in enumerate(spots):
-        for key in ("position_mm", "cone_half_angle_deg", "tan_extent", "gobo", "power_w"):
-            if key not in s:
-                raise ImportProblem(f"{path}: results.spots[{i}].{key}: missing")
-        if not (Path(model_dir) / s["gobo"]).is_file():
-            raise ImportProblem(f"{path}: results.spots[{i}].gobo: {s['gobo']} does not exist")
-    return index
 
 
 # -- node trees ------------------------------------------------------------------------------
@@ -268,13 +244,11 @@ def import_light(
     ``far_field``: also make the IES point light (hidden from renders).
     """
     if mode not in ("gobo", "plain"):
-        raise ImportProblem(f"mode = {mode!r}: expected 'gobo' or 'plain'")
-    model_dir = Path(model_dir)
-    index = read_index(model_dir)
-    res = index["results"]
+        raise BadInput(f"mode = {mode!r}: expected 'gobo' or 'plain'")
+    model = read_light_index(model_dir)
     scene = context.scene
     coll = lab_collection(scene)
-    label = name or index.get("name") or model_dir.resolve().name
+    label = name or model.name
     empty = bpy.data.objects.new(f"AcqLab Light Field {label}", None)
     empty.empty_display_type = "ARROWS"  # the light travels along the empty's -Z
     empty.empty_display_size = 0.1
@@ -289,10 +263,10 @@ def import_light(
         description="Scale of the light-field light's power (1 = as measured)",
     )
     empty[MODE_PROP] = mode
-    empty["acqlab_model_dir"] = str(model_dir.resolve())
+    empty["acqlab_model_dir"] = str(model.model_dir)
     coll.objects.link(empty)
     group = ensure_gobo_group() if mode == "gobo" else None
-    for spot in res["spots"]:
+    for spot in model.spots:
         m, n = int(spot.get("m", 0)), int(spot.get("n", 0))
         light = bpy.data.lights.new(f"AcqLab Spot {label} {m:02d} {n:02d}", "SPOT")
         _plain_light(light)
@@ -304,7 +278,7 @@ def import_light(
         if mode == "gobo":
             half = math.radians(float(spot["cone_half_angle_deg"]))
             light.spot_size = min(math.pi, 2.0 * half * 1.01 + 1e-4)
-            image = _load_image(model_dir / spot["gobo"])
+            image = _load_image(Path(spot["gobo_path"]))
             build_gobo_tree(light, image, (tx0, tx1, ty0, ty1), group)
             _drive_energy(light, empty, FOUR_PI)
         else:
@@ -321,11 +295,10 @@ def import_light(
             _drive_energy(light, empty, sign * FOUR_PI * peak)
         obj["acqlab_role"] = "spot"
         coll.objects.link(obj)
-    ies_rel = (res.get("files") or {}).get("ies")
-    if far_field and ies_rel and (model_dir / ies_rel).is_file():
+    if far_field and model.ies_path is not None:
         light = bpy.data.lights.new(f"AcqLab Far Field {label}", "POINT")
         _plain_light(light)
-        build_ies_tree(light, (model_dir / ies_rel).resolve())
+        build_ies_tree(light, model.ies_path)
         obj = bpy.data.objects.new(light.name, light)
         obj.parent = empty
         obj["acqlab_role"] = "far_field"

@@ -1,0 +1,16 @@
+"""The filter/screen light-source rig in Blender (thesis ch. 6): luminaire export and presets,
+the table 6.2 setups, Simulate / Reconstruct / Validate, and the reconstructed light field as a
+"light-field light". See :mod:`...rig_template` for the layout."""
+
+from __future__ import annotations
+
+from ...rig_template import BlenderRig
+from . import ops, panels, props
+
+RIG = BlenderRig(
+    kind=ops.KIND,
+    extra_props=props.EXTRA_PROPS,
+    operator_classes=ops.CLASSES,
+    panel_classes=panels.CLASSES,
+    after_run=ops.after_run,
+)

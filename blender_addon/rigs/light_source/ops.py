@@ -1,0 +1,227 @@
+"""Operators of the light-source rig: luminaire export and presets, table 6.2 setups, the jobs
+(Simulate, Reconstruct, Validate) and the light-field light (Import Light, Near / Far Field)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.types import Operator
+
+from ....engine.errors import BadInput
+from ....engine.rigs.light_source.presets import PRESETS
+from ...ops import RigJobOperator, report_problems
+from ...props import output_root
+from ...rig_template import preset_items, rig_group, stage_preset
+from ...schema_props import prop_name
+from . import build_light, build_luminaire
+
+KIND = "light_source"
+LUMINAIRE_GROUPS = ("luminaire", "known_answer_luminaire")
+
+
+def run_folder(context) -> Path:
+    group = rig_group(context, KIND)
+    if group.run_dir:
+        return Path(group.run_dir)
+    return output_root(context.scene.acqlab) / "light_source"
+
+
+class ACQLAB_OT_light_source_export_luminaire(Operator):
+    """Export the luminaire collection (or the active object) to a luminaire file (JSON, mm)"""
+
+    bl_idname = "acqlab.light_source_export_luminaire"
+    bl_label = "Export Luminaire"
+    bl_options = {"REGISTER"}
+
+    filepath: StringProperty(
+        name="File",
+        description="Where to write (default: luminaire.json in the run folder)",
+        subtype="FILE_PATH",
+        default="",
+    )
+
+    def execute(self, context):
+        group = rig_group(context, KIND)
+        name, objects = build_luminaire.luminaire_objects(context, group)
+        try:
+            desc = build_luminaire.luminaire_description(
+                name, objects, group.luminaire_frame, context.evaluated_depsgraph_get()
+            )
+        except BadInput as exc:
+            return report_problems(self, exc)
+        path = (
+            Path(bpy.path.abspath(self.filepath))
+            if self.filepath
+            else (run_folder(context) / "luminaire.json")
+        )
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(desc, indent=1))
+        except OSError as exc:
+            self.report({"ERROR"}, f"{path}: cannot write ({exc})")
+            return {"CANCELLED"}
+        group.luminaire_file = str(path)
+        setattr(group.luminaire, prop_name("source"), "file")
+        setattr(group.luminaire, prop_name("file"), str(path))
+        self.report(
+            {"INFO"},
+            f"luminaire {name!r}: {len(desc['shapes'])} shape(s), "
+            f"{len(desc['points'])} point(s) → {path}",
+        )
+        return {"FINISHED"}
+
+
+class ACQLAB_OT_light_source_preset(Operator):
+    """Use a built-in luminaire and make preview objects of it"""
+
+    bl_idname = "acqlab.light_source_preset"
+    bl_label = "Luminaire Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(
+        name="Preset",
+        description="Built-in luminaire",
+        items=preset_items(PRESETS, LUMINAIRE_GROUPS),
+    )
+
+    def execute(self, context):
+        preset = PRESETS[self.preset]
+        try:
+            build_luminaire.preset_preview(context, preset.name, preset.label)
+        except BadInput as exc:
+            return report_problems(self, exc)
+        stage_preset(rig_group(context, KIND), preset)
+        self.report({"INFO"}, f"luminaire preset {preset.label}")
+        return {"FINISHED"}
+
+
+class ACQLAB_OT_light_source_setup(Operator):
+    """Set the acquisition geometry to a setup of the thesis (table 6.2)"""
+
+    bl_idname = "acqlab.light_source_setup"
+    bl_label = "Setup Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    setup: EnumProperty(
+        name="Setup", description="Geometry preset", items=preset_items(PRESETS, ("setup",))
+    )
+
+    def execute(self, context):
+        stage_preset(rig_group(context, KIND), PRESETS[self.setup])
+        self.report({"INFO"}, f"setup {self.setup}")
+        return {"FINISHED"}
+
+
+class ACQLAB_OT_light_source_simulate(RigJobOperator, Operator):
+    """Simulate the filtered captures of the staged rig (python -m engine simulate)"""
+
+    bl_idname = "acqlab.light_source_simulate"
+    bl_label = "Simulate"
+    acqlab_kind = KIND
+    acqlab_verb = "simulate"
+
+
+class ACQLAB_OT_light_source_reconstruct(RigJobOperator, Operator):
+    """Reconstruct the light field of the last capture (python -m engine fit)"""
+
+    bl_idname = "acqlab.light_source_reconstruct"
+    bl_label = "Reconstruct"
+    acqlab_kind = KIND
+    acqlab_verb = "fit"
+
+
+class ACQLAB_OT_light_source_validate(RigJobOperator, Operator):
+    """Compare the reconstructed light field and its far field with ground-truth renders of
+    the luminaire (python -m engine validate); Reconstruct first"""
+
+    bl_idname = "acqlab.light_source_validate"
+    bl_label = "Validate"
+    acqlab_kind = KIND
+    acqlab_verb = "validate"
+
+
+class ACQLAB_OT_light_source_import(Operator):
+    """Import a light-source model as a light-field light (textured spot lights)"""
+
+    bl_idname = "acqlab.light_source_import"
+    bl_label = "Import Light"
+    bl_options = {"REGISTER", "UNDO"}
+
+    directory: StringProperty(
+        name="Model folder",
+        description="Model folder (default: the panel's model folder, or the last run's model/)",
+        subtype="DIR_PATH",
+        default="",
+    )
+
+    def execute(self, context):
+        group = rig_group(context, KIND)
+        folder = self.directory or group.model_dir
+        if not folder and group.run_dir:
+            folder = str(Path(group.run_dir) / "model")
+        if not folder:
+            self.report({"ERROR"}, "no model folder: choose one, or Reconstruct first")
+            return {"CANCELLED"}
+        try:
+            empty = build_light.import_light(
+                context,
+                bpy.path.abspath(folder),
+                mode=group.import_mode,
+                far_field=group.far_field,
+                strength=group.strength,
+            )
+        except BadInput as exc:
+            return report_problems(self, exc)
+        except (OSError, RuntimeError, ValueError, KeyError, TypeError) as exc:
+            self.report({"ERROR"}, f"{folder}: cannot import ({exc})")
+            return {"CANCELLED"}
+        group.light_object = empty
+        n = len(build_light.light_parts(empty)["spot"])
+        self.report({"INFO"}, f"{empty.name}: {n} spot light(s)")
+        return {"FINISHED"}
+
+
+class ACQLAB_OT_light_source_far_field(Operator):
+    """Render the light-field light's near field (spots) or its far field (IES light)"""
+
+    bl_idname = "acqlab.light_source_far_field"
+    bl_label = "Near / Far Field"
+    bl_options = {"REGISTER", "UNDO"}
+
+    far: BoolProperty(
+        name="Far field", description="Show the IES light instead of the spots", default=True
+    )
+
+    def execute(self, context):
+        empty = rig_group(context, KIND).light_object
+        if empty is None:
+            self.report({"ERROR"}, "no light-field light: press Import Light first")
+            return {"CANCELLED"}
+        if self.far and not build_light.light_parts(empty)["far_field"]:
+            self.report({"ERROR"}, f"{empty.name} has no far-field light")
+            return {"CANCELLED"}
+        build_light.show_far_field(empty, self.far)
+        return {"FINISHED"}
+
+
+def after_run(scene, group, verb, result) -> str:
+    """After a job that wrote the model (Reconstruct, Validate, Run): Import Light finds it."""
+    if verb not in ("fit", "validate", "run") or not group.run_dir:
+        return ""
+    group.model_dir = str(Path(group.run_dir) / "model")
+    return f"model written to {group.model_dir}: press Import Light"
+
+
+CLASSES = (
+    ACQLAB_OT_light_source_export_luminaire,
+    ACQLAB_OT_light_source_preset,
+    ACQLAB_OT_light_source_setup,
+    ACQLAB_OT_light_source_simulate,
+    ACQLAB_OT_light_source_reconstruct,
+    ACQLAB_OT_light_source_validate,
+    ACQLAB_OT_light_source_import,
+    ACQLAB_OT_light_source_far_field,
+)

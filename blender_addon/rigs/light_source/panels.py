@@ -1,0 +1,94 @@
+"""The "Light Source" panel (sidebar, Acquisition Lab tab): luminaire, setup, the rig tables,
+the jobs and the light-field light. Greyed-out keys follow the schema's ``active_when``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from bpy.types import Panel
+
+from ....engine.presets import in_group
+from ....engine.rigs.light_source.presets import PRESETS
+from ... import jobs
+from ...rig_template import RigPanel, draw_table, rig_group
+
+KIND = "light_source"
+TABLE_ICONS = (
+    ("filter", "MOD_LATTICE"),
+    ("camera", "CAMERA_DATA"),
+    ("simulation", "PHYSICS"),
+    ("validation", "CHECKMARK"),
+)
+
+
+def is_eevee(scene) -> bool:
+    return scene.render.engine.startswith("BLENDER_EEVEE")
+
+
+def draw_import(layout, context, group) -> None:
+    box = layout.box()
+    box.label(text="Import", icon="IMPORT")
+    col = box.column()
+    col.prop(group, "model_dir")
+    col.prop(group, "import_mode")
+    col.prop(group, "far_field")
+    col.prop(group, "strength")
+    if is_eevee(context.scene):
+        warn = box.column(align=True)
+        warn.label(text="EEVEE ignores light node trees (no gobos):", icon="ERROR")
+        warn.label(text="use Plain spots here, or render with Cycles")
+        if group.import_mode == "gobo":
+            warn.prop(group, "import_mode", text="Import as")
+    box.operator("acqlab.light_source_import", icon="LIGHT")
+    if group.light_object is not None:
+        box.label(text=group.light_object.name, icon="EMPTY_AXIS")
+        row = box.row(align=True)
+        row.operator("acqlab.light_source_far_field", text="Near Field").far = False
+        row.operator("acqlab.light_source_far_field", text="Far Field").far = True
+
+
+class VIEW3D_PT_acqlab_light_source(RigPanel, Panel):
+    bl_idname = "VIEW3D_PT_acqlab_light_source"
+    bl_label = "Light Source"
+    bl_order = 2
+    acqlab_kind = KIND
+
+    def draw(self, context):
+        layout = self.layout
+        group = rig_group(context, KIND)
+        box = layout.box()
+        box.label(text="Luminaire", icon="LIGHT_SPOT")
+        row = box.row(align=True)
+        for preset in in_group(PRESETS, "luminaire"):
+            row.operator("acqlab.light_source_preset", text=preset.label).preset = preset.name
+        col = box.column()
+        col.prop(group, "luminaire_collection")
+        col.prop(group, "luminaire_frame")
+        col.operator("acqlab.light_source_export_luminaire", icon="EXPORT")
+        if group.luminaire_file:
+            col.label(text=f"Exported: {Path(group.luminaire_file).name}", icon="FILE")
+        draw_table(box, group.luminaire)
+        box = layout.box()
+        box.label(text="Setup", icon="MESH_PLANE")
+        row = box.row(align=True)
+        for preset in in_group(PRESETS, "setup"):
+            row.operator("acqlab.light_source_setup", text=preset.label).setup = preset.name
+        draw_table(box, group.setup)
+        for table, icon in TABLE_ICONS:
+            box = layout.box()
+            box.label(text=table.capitalize(), icon=icon)
+            draw_table(box, getattr(group, table))
+        row = layout.row(align=True)
+        row.scale_y = 1.3
+        row.enabled = not jobs.is_running()
+        row.operator("acqlab.light_source_simulate", icon="RENDER_STILL")
+        row.operator("acqlab.light_source_reconstruct", icon="GRAPH")
+        row.operator("acqlab.light_source_validate", icon="CHECKMARK")
+        if group.run_dir:
+            row = layout.row()
+            row.label(text=f"Run folder: {Path(group.run_dir).name}", icon="FILE_FOLDER")
+            row.operator("acqlab.open_folder", text="", icon="FILEBROWSER").path = group.run_dir
+        draw_import(layout, context, group)
+
+
+CLASSES = (VIEW3D_PT_acqlab_light_source,)
