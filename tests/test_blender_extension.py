@@ -530,7 +530,7 @@ def phase1(zip_path: str, work: str) -> None:
     def scan_mesh():
         import numpy as np
 
-        slanted_edge = importlib.import_module(f"{MODULE}.blender_addon.slanted_edge")
+        slanted_edge = importlib.import_module(f"{MODULE}.blender_addon.rigs.slanted_edge.build")
         h, w = 7, 9
         ys, xs = np.mgrid[0:h, 0:w]
         points = np.stack([xs * 0.5, (h - ys) * 0.5, -600.0 + 0 * xs], axis=-1).astype(float)

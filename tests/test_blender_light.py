@@ -12,7 +12,7 @@ folder (``BLENDER_USER_RESOURCES``) installs the extension zip, then:
 - draws the panel with the recording layout of ``test_blender_extension.py``, under Cycles and
   EEVEE (the EEVEE message), and imports the plain-spot stand-in;
 - exports a small collection (an emissive quad and a mirror) to a luminaire file and checks it
-  with the engine's ``validate_luminaire`` when ``luminaires.py`` exists.
+  with the engine's ``validate_luminaire``.
 
 The zip is the one ``test_blender_extension.py`` builds; it is reused when newer than every
 source file, so a session running both builds it once.
@@ -146,17 +146,14 @@ if "pytest" in sys.modules:
         _check(report, "bad_folder")
 
     def test_preset_preview(report):
-        check = _check(report, "preset_preview")
-        if check["detail"].get("skipped"):
-            pytest.skip(check["detail"]["skipped"])
+        _check(report, "preset_preview")
 
     def test_panel_jobs_simulate_reconstruct_validate_import(report):
         _check(report, "jobs_pipeline")
 
     def test_export_luminaire(report):
-        check = _check(report, "export_luminaire")
-        if check["detail"].get("skipped"):
-            pytest.skip(check["detail"]["skipped"])
+        detail = _check(report, "export_luminaire")["detail"]
+        assert detail["validated"]
 
 
 # =============================================================================================
@@ -281,7 +278,11 @@ def phase(zip_path: str, work: str) -> None:
         )
         addon = sys.modules[MODULE]
         state["addon"] = addon
-        return hasattr(bpy.types.Scene, "acqlab_light"), addon.__name__
+        # the rig's Blender-only settings live in its staging group, not on the Scene
+        ok = not hasattr(bpy.types.Scene, "acqlab_light") and "model_dir" in (
+            bpy.context.scene.acqlab.light_source.bl_rna.properties.keys()
+        )
+        return ok, addon.__name__
 
     if not checks.step("install", install):
         return
@@ -291,13 +292,13 @@ def phase(zip_path: str, work: str) -> None:
 
     def import_structure():
         _render_setup(bpy, n_px, 1024)
-        st = bpy.context.scene.acqlab_light
+        st = bpy.context.scene.acqlab.light_source
         st.model_dir = str(model_dir)
         st.import_mode = "gobo"
         assert bpy.ops.acqlab.light_source_import() == {"FINISHED"}
         empty = st.light_object
         state["empty"] = empty
-        li = sys.modules[f"{MODULE}.blender_addon.light_import"]
+        li = sys.modules[f"{MODULE}.blender_addon.rigs.light_source.build_light"]
         state["li"] = li
         parts = li.light_parts(empty)
         spot = parts["spot"][0]
@@ -402,9 +403,7 @@ def phase(zip_path: str, work: str) -> None:
     def panel_cycles():
         scene = bpy.context.scene
         scene.render.engine = "CYCLES"
-        kinds = type(scene.acqlab).bl_rna.properties["kind"].enum_items.keys()
-        if "light_source" in kinds:
-            scene.acqlab.kind = "light_source"
+        scene.acqlab.kind = "light_source"
         return draw_all_panels(bpy, state["addon"].blender_addon)
 
     checks.step("panel_cycles", panel_cycles)
@@ -440,7 +439,8 @@ def phase(zip_path: str, work: str) -> None:
                     return sub
                 return fn
 
-        panel = state["addon"].blender_addon.light_source.VIEW3D_PT_acqlab_light_source
+        panels = sys.modules[f"{MODULE}.blender_addon.rigs.light_source.panels"]
+        panel = panels.VIEW3D_PT_acqlab_light_source
         panel.draw(SimpleNamespace(layout=Recording(bpy, problems, stats, "eevee")), bpy.context)
         msg = any("EEVEE" in t for t in labels)
         scene.render.engine = "CYCLES"
@@ -449,7 +449,7 @@ def phase(zip_path: str, work: str) -> None:
     checks.step("panel_eevee", panel_eevee)
 
     def plain_spots():
-        st = bpy.context.scene.acqlab_light
+        st = bpy.context.scene.acqlab.light_source
         st.import_mode = "plain"
         st.far_field = False
         assert bpy.ops.acqlab.light_source_import() == {"FINISHED"}
@@ -520,7 +520,7 @@ def phase(zip_path: str, work: str) -> None:
             coll.objects.link(bpy.data.objects.new(me.name, me))
         frame = bpy.data.objects.new("Luminaire Frame", None)
         coll.objects.link(frame)
-        st = bpy.context.scene.acqlab_light
+        st = bpy.context.scene.acqlab.light_source
         st.luminaire_collection = coll
         st.luminaire_frame = frame
         path = work_dir / "luminaire.json"
@@ -531,14 +531,8 @@ def phase(zip_path: str, work: str) -> None:
         detail = {"types": types, "front_z": zmax, "shapes": len(desc["shapes"])}
         ok = types == ["emitter", "mirror"] and abs(zmax) < 1e-6
         ok = ok and desc["shapes"][0]["material"].get("radiance", [5.0])[0] == 5.0
-        try:
-            from engine.rigs.light_source.luminaires import validate_luminaire
-        except ImportError:
-            detail["skipped"] = (
-                "engine/rigs/light_source/luminaires.py (validate_luminaire) "
-                "has not landed yet; the file's structure was checked only"
-            )
-            return ok, detail
+        from engine.rigs.light_source.luminaires import validate_luminaire
+
         validate_luminaire(desc)
         detail["validated"] = True
         return ok, detail
@@ -546,10 +540,6 @@ def phase(zip_path: str, work: str) -> None:
     checks.step("export_luminaire", export_luminaire)
 
     def preset_preview():
-        try:
-            import engine.rigs.light_source.luminaires  # noqa: F401
-        except ImportError:
-            return True, {"skipped": "luminaires.py has not landed yet"}
         assert bpy.ops.acqlab.light_source_preset(preset="flashlight") == {"FINISHED"}
         obj = bpy.data.objects["AcqLab Luminaire Flashlight"]
         return len(obj.data.polygons) > 0, {
@@ -580,7 +570,7 @@ def phase(zip_path: str, work: str) -> None:
         run_dir = Path(bpy.context.scene.acqlab.light_source.run_dir)
         capture = json.loads((run_dir / "capture" / "capture.json").read_text())
         validation = json.loads((run_dir / "model" / "validation.json").read_text())
-        st = bpy.context.scene.acqlab_light
+        st = bpy.context.scene.acqlab.light_source
         st.import_mode = "gobo"
         st.model_dir = ""
         assert bpy.ops.acqlab.light_source_import() == {"FINISHED"}

@@ -23,6 +23,7 @@ from mathutils import Matrix
 
 from ... import rig_bridge
 from ...lab_objects import lab_collection
+from . import placement
 
 KIND = "slanted_edge"
 SUMMARY_KEYS = (
@@ -100,7 +101,7 @@ def place_target(group, obj=None) -> None:
     _set_mesh(obj.data, np.asarray(vertices) / rig_bridge.MM_PER_M, np.asarray(faces))
     scanner = group.scanner_object
     base = scanner.matrix_world if scanner is not None else Matrix.Identity(4)
-    obj.matrix_world = base @ rig_bridge.scanner_matrix_m(target_to_scanner(target))
+    obj.matrix_world = base @ placement.scanner_matrix_m(target_to_scanner(target))
     mat = _grey_material(float(target["albedo"]))
     if not obj.data.materials:
         obj.data.materials.append(mat)
@@ -135,7 +136,7 @@ def before_stage(context, group) -> list[str]:
     if obj is None or scanner is None or obj.name not in context.scene.objects:
         return []
     context.view_layer.update()  # matrix_world is stale after scripted moves until an update
-    changed, tilt = rig_bridge.sync_placement(group.target, scanner, obj)
+    changed, tilt = placement.sync_placement(group.target, scanner, obj)
     warnings = []
     if tilt > 0.01:
         warnings.append(
