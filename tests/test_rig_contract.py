@@ -17,12 +17,12 @@ from conftest import run_scene_once
 
 from engine import rigs
 from engine.pipeline import scene_files
+from engine.presets import Preset
 from engine.rigfile import default_rig, load_rig
 from engine.rigs.contract import (
     SIZES,
     STAGES,
     FigureSpec,
-    PresetGroup,
     RigKind,
     RigModule,
     check_rig_module,
@@ -69,15 +69,12 @@ def test_presets_apply_to_a_valid_rig(kind):
 
     k = rigs.get_kind(kind)
     base = load_rig(_scenes_of(kind)[0])
-    for group in k.presets:
-        for name in group.entries:
-            rig = group.apply(base, name)
-            validate_rig(
-                rig, source=f"<{kind} preset {group.name}/{name}>", root=_scenes_of(kind)[0].parent
-            )
-            for table, values in group.entries[name].items():
-                for key, value in values.items():
-                    assert rig[table][key] == value
+    for name, preset in k.presets.items():
+        rig = k.apply_preset(base, name)
+        validate_rig(rig, source=f"<{kind} preset {name}>", root=_scenes_of(kind)[0].parent)
+        for table, values in preset.values.items():
+            for key, value in values.items():
+                assert rig[table][key] == value
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -156,14 +153,14 @@ def test_contract_check_names_bad_kind_fields():
         schema=real.schema,
         fit_tables=("nonsense",),
         figures=lambda v: {},
-        presets=(PresetGroup("scanner", "", {"x": {"scanner": {"no_such_key": 1}}}),),
+        presets={"x": Preset("x", "X", "", "scanner", {"scanner": {"no_such_key": 1}})},
     )
     problems = check_rig_module(_module_like("slanted_edge", KIND=bad), "slanted_edge")
     text = "\n".join(problems)
     assert "KIND.name = 'other', expected 'slanted_edge'" in text
     assert "fit table [nonsense]" in text
     assert "figures() given without figure_specs" in text
-    assert "preset scanner/x sets [scanner] ['no_such_key']" in text
+    assert "preset x sets [scanner] ['no_such_key']" in text
     assert len(problems) == 4
 
 
@@ -188,9 +185,8 @@ def test_figure_tolerance_rule():
     assert spec.matches("0.75 m: x") and spec.matches("x") and not spec.matches("0.75 m: xy")
 
 
-def test_preset_group_refuses_an_unknown_preset():
+def test_an_unknown_preset_is_refused_with_the_allowed_names():
     from engine.errors import BadInput
 
-    group = rigs.get_kind("slanted_edge").preset_group("scanner")
-    with pytest.raises(BadInput, match="expected one of 'vi910', 'vi700'"):
-        group.apply(default_rig("slanted_edge"), "vi9100")
+    with pytest.raises(BadInput, match="allowed: vi910, vi700"):
+        rigs.get_kind("slanted_edge").apply_preset(default_rig("slanted_edge"), "vi9100")

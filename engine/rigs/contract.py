@@ -26,6 +26,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
+from ..presets import Preset
 from ..rigfile import Schema
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -92,34 +93,6 @@ class RigVerb:
 
 
 @dataclass(frozen=True)
-class PresetGroup:
-    """Named partial rigs a user picks from (scanner models, the thesis' setups ...).
-
-    ``entries[name]`` maps rig tables to the values the preset sets, e.g.
-    ``{"scanner": {"fov_deg": 8.0, ...}}``; :meth:`apply` returns a new rig.
-    """
-
-    name: str
-    doc: str
-    entries: Mapping[str, Mapping[str, Mapping[str, Any]]]
-
-    def apply(self, rig: dict, preset: str) -> dict:
-        import copy
-
-        if preset not in self.entries:
-            from ..errors import BadInput
-
-            raise BadInput(
-                f"{self.name} preset {preset!r}: expected one of "
-                + ", ".join(repr(k) for k in self.entries)
-            )
-        out = copy.deepcopy(rig)
-        for table, values in self.entries[preset].items():
-            out.setdefault(table, {}).update(copy.deepcopy(dict(values)))
-        return out
-
-
-@dataclass(frozen=True)
 class RigKind:
     """What the spine knows about a rig kind: its rig file, its figures, its verbs, its presets.
 
@@ -127,7 +100,8 @@ class RigKind:
     rules, each problem a line without the file name). ``fit_tables`` are the tables that may
     differ between the rig a capture was made with and the rig it is fitted with (``fit
     --rig``). ``figures(validation) -> {name: value}`` are the numbers a scene's regression test
-    tracks, each name matched by one of ``figure_specs``.
+    tracks, each name matched by one of ``figure_specs``. ``presets`` are the named partial
+    rigs a user picks from (:mod:`engine.presets`; ``engine/rigs/<kind>/presets.py``).
     """
 
     name: str
@@ -139,7 +113,7 @@ class RigKind:
     figures: Callable[[dict], dict[str, float]] | None = None
     figure_specs: tuple[FigureSpec, ...] = ()
     verbs: tuple[RigVerb, ...] = ()
-    presets: tuple[PresetGroup, ...] = field(default_factory=tuple)
+    presets: Mapping[str, Preset] = field(default_factory=dict)
 
     @property
     def title(self) -> str:
@@ -163,11 +137,11 @@ class RigKind:
                 raise ValueError(f"{self.name}: figure {name!r} = {value!r} is not a finite number")
         return out
 
-    def preset_group(self, name: str) -> PresetGroup:
-        for g in self.presets:
-            if g.name == name:
-                return g
-        raise KeyError(f"rig kind {self.name!r} has no preset group {name!r}")
+    def apply_preset(self, rig: dict, name: str) -> dict:
+        """A copy of ``rig`` with preset ``name`` applied (:func:`engine.presets.apply`)."""
+        from ..presets import apply
+
+        return apply(self.presets, rig, name)
 
 
 @runtime_checkable
@@ -247,16 +221,15 @@ def check_rig_module(module: ModuleType, name: str) -> list[str]:
         names = [v.name for v in kind.verbs]
         if len(set(names)) != len(names):
             problems.append(f"{where}: verb names repeat: {names}")
-        groups = [g.name for g in kind.presets]
-        if len(set(groups)) != len(groups):
-            problems.append(f"{where}: preset group names repeat: {groups}")
-        for g in kind.presets:
-            for preset, tables in g.entries.items():
-                for table, values in tables.items():
-                    unknown = set(values) - set(kind.schema.get(table, {}))
-                    if table not in kind.schema or unknown:
-                        problems.append(
-                            f"{where}: preset {g.name}/{preset} sets [{table}] "
-                            f"{sorted(unknown) or ''}: not in the schema"
-                        )
+        for name, preset in kind.presets.items():
+            if not isinstance(preset, Preset) or preset.name != name:
+                problems.append(f"{where}: presets[{name!r}] is not a Preset named {name!r}")
+                continue
+            for table, values in preset.values.items():
+                unknown = set(values) - set(kind.schema.get(table, {}))
+                if table not in kind.schema or unknown:
+                    problems.append(
+                        f"{where}: preset {name} sets [{table}] "
+                        f"{sorted(unknown) or ''}: not in the schema"
+                    )
     return problems

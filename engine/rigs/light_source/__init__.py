@@ -26,6 +26,7 @@ power in W. The mathematics and the measured accuracy are in ``docs/light-source
 
 from ..contract import RigKind
 from .figures import FIGURE_SPECS, scene_figures
+from .presets import PRESETS
 from .schema import SCHEMA
 from .stages import (
     calibration,
@@ -46,6 +47,7 @@ KIND = RigKind(
     check=check_rig,
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
+    presets=PRESETS,
 )
 
 __all__ = [

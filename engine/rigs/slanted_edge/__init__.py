@@ -9,10 +9,11 @@ true target geometry (edge angle, slant, planes) in every mode.
 
 from __future__ import annotations
 
-from ..contract import PresetGroup, RigKind
+from ..contract import RigKind
 from .cli import MTF_VERB
 from .figures import FIGURE_SPECS, scene_figures
-from .schema import SCANNER_PRESETS, SCHEMA
+from .presets import PRESETS
+from .schema import SCHEMA
 from .stages import (
     calibration,
     check_rig,
@@ -34,13 +35,7 @@ KIND = RigKind(
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
     verbs=(MTF_VERB,),
-    presets=(
-        PresetGroup(
-            "scanner",
-            "the laser range scanners of the thesis (§4.5.3, fig. 4.11)",
-            {name: {"scanner": values} for name, values in SCANNER_PRESETS.items()},
-        ),
-    ),
+    presets=PRESETS,
 )
 
 __all__ = [
