@@ -6,35 +6,28 @@ functions (``engine.mtf``); see
 ``engine/api.py`` and README "Scripting". Attributes load lazily so ``import engine`` is cheap.
 """
 
-__version__ = "0.1.0"
+import importlib
 
-_API = (
-    "simulate",
-    "fit",
-    "validate",
-    "run",
-    "demo",
-    "doctor",
-    "load_rig",
-    "save_rig",
-    "dumps_rig",
-    "default_rig",
-)
+__version__ = "0.1.0"
 
 
 def __getattr__(name):
-    # The verbs, and the rigs' own functions (engine.mtf ...) from the rig registry.
-    if name in _API:
-        from . import api
-
-        return getattr(api, name)
+    # The verbs (engine/api.py) and the rigs' own functions (engine.mtf ...), loaded on first
+    # use so that `import engine` stays cheap.
+    # import_module, not `from . import api`: that would look the name up here again.
     if not name.startswith("_"):
-        from .rigs import api_functions
-
-        functions = api_functions()
-        if name in functions:
-            return functions[name]
+        api = importlib.import_module(".api", __name__)
+        # Importing the API binds submodules of the same name (engine.doctor the module);
+        # the package's attribute is the function, as the API promises.
+        globals().update({n: getattr(api, n) for n in api.__all__})
+        if name in api.__all__ or name in api.api_functions():
+            return getattr(api, name)
     raise AttributeError(f"module 'engine' has no attribute {name!r}")
 
 
-__all__ = ["__version__", *_API]
+def __dir__():
+    api = importlib.import_module(".api", __name__)
+    return sorted({*globals(), *api.__dir__()})
+
+
+__all__ = ["__version__"]

@@ -190,3 +190,21 @@ def test_an_unknown_preset_is_refused_with_the_allowed_names():
 
     with pytest.raises(BadInput, match="allowed: vi910, vi700"):
         rigs.get_kind("slanted_edge").apply_preset(default_rig("slanted_edge"), "vi9100")
+
+
+def test_engine_package_exposes_the_api_functions_not_submodules():
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    # A fresh interpreter: importing engine.api binds the submodule engine.doctor first.
+    code = (
+        "import engine, inspect; assert inspect.isfunction(engine.mtf); "
+        "assert inspect.isfunction(engine.doctor) and inspect.isfunction(engine.doctor); "
+        "assert inspect.isfunction(engine.run); print('ok')"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert out.stdout.strip() == "ok", out.stderr
