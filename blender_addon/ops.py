@@ -7,20 +7,23 @@ an engine job (:mod:`.jobs`), reports problems with ``self.report({"ERROR"}, ...
 ``before_stage`` (objects → rig, e.g. the slanted-edge target's placement), ``after_load`` and
 ``after_run`` hooks.
 
-Every job button of every rig is a :class:`RigJobOperator` and goes through
-:func:`start_rig_job`: ``run`` and ``simulate`` stage the rig into its run folder
+Every job button of every rig is a :class:`RigJobOperator` (made by :func:`job_operator`) and
+goes through :func:`start_rig_job`: ``run`` and ``simulate`` stage the rig into its run folder
 (:func:`prepare_run`, ``engine.runs.prepare_run``); ``fit`` and ``validate`` work on the last
-capture of that folder, ``fit`` with the staged values of the kind's fit tables.
+capture of that folder, ``fit`` with the staged values of the kind's fit tables. A rig's
+preset buttons are made by :func:`preset_operator` over its engine presets.
 """
 
 from __future__ import annotations
 
 import functools
 import os
+import sys
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import bpy
-from bpy.props import StringProperty
+from bpy.props import EnumProperty, StringProperty
 from bpy.types import Operator
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
@@ -30,6 +33,7 @@ from ..engine.errors import BadInput
 from ..engine.rigfile import dumps_rig, load_rig, save_rig
 from . import jobs, rig_bridge
 from .props import EXTENSION_DIR, output_root
+from .rig_template import preset_items, rig_group, stage_preset
 
 SCENES_DIR = EXTENSION_DIR / "scenes"
 slug = runs.slug
@@ -179,6 +183,68 @@ class RigJobOperator:
         return start_rig_job(self, context, self.acqlab_verb, group=group, title=title)
 
 
+def _operator_class(idname: str, doc: str, bases: tuple[type, ...], attrs: dict) -> type:
+    """An operator class named as Blender wants it (``acqlab.x`` → ``ACQLAB_OT_x``), defined
+    in the module of the factory's caller (two frames up)."""
+    prefix, _, name = idname.partition(".")
+    namespace = {
+        "__doc__": doc,  # Blender's tooltip, as a class docstring would give it
+        "__module__": sys._getframe(2).f_globals.get("__name__", __name__),
+        "bl_idname": idname,
+        **attrs,
+    }
+    return type(f"{prefix.upper()}_OT_{name}", bases, namespace)
+
+
+def job_operator(kind: str, verb: str, idname: str, label: str, doc: str, *, title: str = ""):
+    """A job button: the :class:`RigJobOperator` that starts ``verb`` on the rig ``kind`` (empty:
+    the Lab's active rig); ``doc`` is its tooltip, ``title`` the job's (default: ``label``)."""
+    attrs = {"bl_label": label, "acqlab_kind": kind, "acqlab_verb": verb, "acqlab_title": title}
+    return _operator_class(idname, doc, (RigJobOperator, Operator), attrs)
+
+
+def preset_operator(
+    kind: str,
+    idname: str,
+    label: str,
+    doc: str,
+    presets: Mapping,
+    groups: tuple[str, ...],
+    *,
+    prop: str = "preset",
+    prop_label: str = "Preset",
+    prop_doc: str,
+    message: str,
+    prepare: Callable | None = None,
+):
+    """A preset button: sets the values of one of ``presets`` (an engine rig's ``PRESETS``) of
+    ``groups`` in the staging of ``kind``, chosen by the enum property ``prop``.
+
+    ``prepare(context, preset)`` runs first (it may raise ``BadInput``: nothing is staged);
+    ``message`` is the INFO report, formatted with ``preset=``.
+    """
+
+    def execute(self, context):
+        preset = presets[getattr(self, prop)]
+        if prepare is not None:
+            try:
+                prepare(context, preset)
+            except BadInput as exc:
+                return report_problems(self, exc)
+        stage_preset(rig_group(context, kind), preset)
+        self.report({"INFO"}, message.format(preset=preset))
+        return {"FINISHED"}
+
+    enum = EnumProperty(name=prop_label, description=prop_doc, items=preset_items(presets, groups))
+    attrs = {
+        "bl_label": label,
+        "bl_options": {"REGISTER", "UNDO"},
+        "__annotations__": {prop: enum},
+        "execute": execute,
+    }
+    return _operator_class(idname, doc, (Operator,), attrs)
+
+
 # -- rig files -------------------------------------------------------------------------------
 
 
@@ -301,13 +367,14 @@ class ACQLAB_OT_copy_rig(Operator):
 # -- jobs ------------------------------------------------------------------------------------
 
 
-class ACQLAB_OT_run_rig(RigJobOperator, Operator):
-    """Simulate, fit, validate and report the staged rig (python -m engine run)"""
-
-    bl_idname = "acqlab.run_rig"
-    bl_label = "Run Rig"
-    acqlab_verb = "run"
-    acqlab_title = "Run"
+ACQLAB_OT_run_rig = job_operator(
+    "",
+    "run",
+    "acqlab.run_rig",
+    "Run Rig",
+    "Simulate, fit, validate and report the staged rig (python -m engine run)",
+    title="Run",
+)
 
 
 class ACQLAB_OT_doctor(Operator):

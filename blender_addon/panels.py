@@ -12,6 +12,7 @@ from bpy.types import Panel
 
 from ..engine import __version__
 from . import jobs
+from .rig_template import property_column
 
 STATUS_ICONS = {
     "IDLE": "CHECKBOX_DEHLT",
@@ -92,9 +93,7 @@ class VIEW3D_PT_acqlab_lab(Panel):
         group = getattr(settings, settings.kind)
         layout = self.layout
 
-        col = layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
+        col = property_column(layout)
         col.prop(settings, "kind")
         col.prop(settings, "output_dir")
         col.prop(settings, "variant")

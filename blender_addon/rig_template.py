@@ -4,12 +4,15 @@ A rig lives in ``blender_addon/rigs/<kind>/``:
 
 - ``props.py``: Blender-only properties, added to the generated group ``scene.acqlab.<kind>``
   (the rig-file tables are generated from the engine's schema, :mod:`..schema_props`);
-- ``ops.py``: its operators — job buttons subclass :class:`..ops.RigJobOperator`, every other
+- ``ops.py``: its operators — job buttons are made by :func:`..ops.job_operator` (a
+  :class:`..ops.RigJobOperator`), preset buttons by :func:`..ops.preset_operator`; every other
   operator is a thin call of a function in ``build*.py`` or the engine;
 - ``panels.py``: its panels (subclass :class:`RigPanel`; :func:`draw_table` draws a schema
-  table and greys out the keys the schema's ``active_when`` says are unused);
+  table and greys out the keys the schema's ``active_when`` says are unused; :func:`draw_jobs`
+  the job buttons and the run folder);
 - ``build*.py``: Blender data from engine results (objects, meshes, lights, images);
-- ``__init__.py``: ``RIG = BlenderRig(...)``, the one thing the extension imports.
+- ``__init__.py``: ``RIG = BlenderRig.from_folder(kind, props, ops, panels, **hooks)``, the one
+  thing the extension imports.
 
 ``blender_addon/rigs/__init__.py`` lists the records; registration loops over them.
 """
@@ -18,9 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from ..engine.presets import in_group
 from ..engine.rigfile import field_active
+from . import jobs
 from .schema_props import prop_name
 
 
@@ -51,6 +57,20 @@ class BlenderRig:
     update_hooks: Mapping[str, Callable] = field(default_factory=dict)
     register: Callable | None = None
     unregister: Callable | None = None
+
+    @classmethod
+    def from_folder(cls, kind: str, props, ops, panels, **hooks) -> BlenderRig:
+        """The record of a rig folder laid out as above: ``props.EXTRA_PROPS`` (and
+        ``props.PROPERTY_CLASSES``, if any), ``ops.CLASSES``, ``panels.CLASSES``; ``hooks`` are
+        the optional fields (``before_stage=...``, ``update_hooks=...``)."""
+        return cls(
+            kind=kind,
+            property_classes=tuple(getattr(props, "PROPERTY_CLASSES", ())),
+            extra_props=props.EXTRA_PROPS,
+            operator_classes=tuple(ops.CLASSES),
+            panel_classes=tuple(panels.CLASSES),
+            **hooks,
+        )
 
     @property
     def classes(self) -> list[type]:
@@ -100,18 +120,52 @@ def is_active(table_group, key: str) -> bool:
     return f.active_when is None or field_active(f, staged_conditions(table_group, key))
 
 
-def draw_table(layout, table_group, keys=None, exclude=()) -> None:
-    """The keys of a staged rig table, greyed out where the staged rig does not use them."""
-    fields = type(table_group).acqlab_fields
+def property_column(layout):
+    """A column of properties with their labels beside them (property split, no decorators)."""
     col = layout.column()
     col.use_property_split = True
     col.use_property_decorate = False
+    return col
+
+
+def draw_table(layout, table_group, keys=None, exclude=()) -> None:
+    """The keys of a staged rig table, greyed out where the staged rig does not use them."""
+    fields = type(table_group).acqlab_fields
+    col = property_column(layout)
     for key in keys or fields:
         if key in exclude:
             continue
         row = col.row()
         row.active = is_active(table_group, key)
         row.prop(table_group, prop_name(key))
+
+
+def draw_jobs(layout, group, job_buttons, other_buttons=()) -> None:
+    """A rig's row of job buttons (``(operator, icon)``; greyed out while a job runs), then
+    ``other_buttons``, and the run folder of its last job with an Open Folder button."""
+    row = layout.row(align=True)
+    row.scale_y = 1.3
+    sub = row.row(align=True)
+    sub.enabled = not jobs.is_running()
+    for op, icon in job_buttons:
+        sub.operator(op, icon=icon)
+    for op, icon in other_buttons:
+        row.operator(op, icon=icon)
+    if group.run_dir:
+        row = layout.row()
+        row.label(text=f"Run folder: {Path(group.run_dir).name}", icon="FILE_FOLDER")
+        row.operator("acqlab.open_folder", text="", icon="FILEBROWSER").path = group.run_dir
+
+
+def draw_preset_buttons(layout, presets, group: str, operator: str, prop="preset", label=""):
+    """A row of buttons, one per preset of ``group`` (labelled ``label`` in front, if given),
+    each calling ``operator`` (a :func:`..ops.preset_operator`) with ``prop`` = its name."""
+    row = layout.row(align=True)
+    if label:
+        row.label(text=label)
+    for preset in in_group(presets, group):
+        setattr(row.operator(operator, text=preset.label), prop, preset.name)
+    return row
 
 
 def stage_preset(group, preset) -> None:

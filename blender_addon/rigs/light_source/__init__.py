@@ -7,10 +7,4 @@ from __future__ import annotations
 from ...rig_template import BlenderRig
 from . import ops, panels, props
 
-RIG = BlenderRig(
-    kind=ops.KIND,
-    extra_props=props.EXTRA_PROPS,
-    operator_classes=ops.CLASSES,
-    panel_classes=panels.CLASSES,
-    after_run=ops.after_run,
-)
+RIG = BlenderRig.from_folder(ops.KIND, props, ops, panels, after_run=ops.after_run)

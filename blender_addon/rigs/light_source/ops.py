@@ -7,14 +7,14 @@ import json
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.props import BoolProperty, StringProperty
 from bpy.types import Operator
 
 from ....engine.errors import BadInput
 from ....engine.rigs.light_source.presets import PRESETS
-from ...ops import RigJobOperator, report_problems
+from ...ops import job_operator, preset_operator, report_problems
 from ...props import output_root
-from ...rig_template import preset_items, rig_group, stage_preset
+from ...rig_template import rig_group
 from ...schema_props import prop_name
 from . import build_light, build_luminaire
 
@@ -74,73 +74,55 @@ class ACQLAB_OT_light_source_export_luminaire(Operator):
         return {"FINISHED"}
 
 
-class ACQLAB_OT_light_source_preset(Operator):
-    """Use a built-in luminaire and make preview objects of it"""
-
-    bl_idname = "acqlab.light_source_preset"
-    bl_label = "Luminaire Preset"
-    bl_options = {"REGISTER", "UNDO"}
-
-    preset: EnumProperty(
-        name="Preset",
-        description="Built-in luminaire",
-        items=preset_items(PRESETS, LUMINAIRE_GROUPS),
-    )
-
-    def execute(self, context):
-        preset = PRESETS[self.preset]
-        try:
-            build_luminaire.preset_preview(context, preset.name, preset.label)
-        except BadInput as exc:
-            return report_problems(self, exc)
-        stage_preset(rig_group(context, KIND), preset)
-        self.report({"INFO"}, f"luminaire preset {preset.label}")
-        return {"FINISHED"}
+def _preview(context, preset) -> None:
+    build_luminaire.preset_preview(context, preset.name, preset.label)
 
 
-class ACQLAB_OT_light_source_setup(Operator):
-    """Set the acquisition geometry to a setup of the thesis (table 6.2)"""
-
-    bl_idname = "acqlab.light_source_setup"
-    bl_label = "Setup Preset"
-    bl_options = {"REGISTER", "UNDO"}
-
-    setup: EnumProperty(
-        name="Setup", description="Geometry preset", items=preset_items(PRESETS, ("setup",))
-    )
-
-    def execute(self, context):
-        stage_preset(rig_group(context, KIND), PRESETS[self.setup])
-        self.report({"INFO"}, f"setup {self.setup}")
-        return {"FINISHED"}
-
-
-class ACQLAB_OT_light_source_simulate(RigJobOperator, Operator):
-    """Simulate the filtered captures of the staged rig (python -m engine simulate)"""
-
-    bl_idname = "acqlab.light_source_simulate"
-    bl_label = "Simulate"
-    acqlab_kind = KIND
-    acqlab_verb = "simulate"
-
-
-class ACQLAB_OT_light_source_reconstruct(RigJobOperator, Operator):
-    """Reconstruct the light field of the last capture (python -m engine fit)"""
-
-    bl_idname = "acqlab.light_source_reconstruct"
-    bl_label = "Reconstruct"
-    acqlab_kind = KIND
-    acqlab_verb = "fit"
-
-
-class ACQLAB_OT_light_source_validate(RigJobOperator, Operator):
-    """Compare the reconstructed light field and its far field with ground-truth renders of
-    the luminaire (python -m engine validate); Reconstruct first"""
-
-    bl_idname = "acqlab.light_source_validate"
-    bl_label = "Validate"
-    acqlab_kind = KIND
-    acqlab_verb = "validate"
+ACQLAB_OT_light_source_preset = preset_operator(
+    KIND,
+    "acqlab.light_source_preset",
+    "Luminaire Preset",
+    "Use a built-in luminaire and make preview objects of it",
+    PRESETS,
+    LUMINAIRE_GROUPS,
+    prop_doc="Built-in luminaire",
+    message="luminaire preset {preset.label}",
+    prepare=_preview,
+)
+ACQLAB_OT_light_source_setup = preset_operator(
+    KIND,
+    "acqlab.light_source_setup",
+    "Setup Preset",
+    "Set the acquisition geometry to a setup of the thesis (table 6.2)",
+    PRESETS,
+    ("setup",),
+    prop="setup",
+    prop_label="Setup",
+    prop_doc="Geometry preset",
+    message="setup {preset.name}",
+)
+ACQLAB_OT_light_source_simulate = job_operator(
+    KIND,
+    "simulate",
+    "acqlab.light_source_simulate",
+    "Simulate",
+    "Simulate the filtered captures of the staged rig (python -m engine simulate)",
+)
+ACQLAB_OT_light_source_reconstruct = job_operator(
+    KIND,
+    "fit",
+    "acqlab.light_source_reconstruct",
+    "Reconstruct",
+    "Reconstruct the light field of the last capture (python -m engine fit)",
+)
+ACQLAB_OT_light_source_validate = job_operator(
+    KIND,
+    "validate",
+    "acqlab.light_source_validate",
+    "Validate",
+    "Compare the reconstructed light field and its far field with ground-truth renders of\n"
+    "    the luminaire (python -m engine validate); Reconstruct first",
+)
 
 
 class ACQLAB_OT_light_source_import(Operator):

@@ -7,10 +7,8 @@ from pathlib import Path
 
 from bpy.types import Panel
 
-from ....engine.presets import in_group
 from ....engine.rigs.light_source.presets import PRESETS
-from ... import jobs
-from ...rig_template import RigPanel, draw_table, rig_group
+from ...rig_template import RigPanel, draw_jobs, draw_preset_buttons, draw_table, rig_group
 
 KIND = "light_source"
 TABLE_ICONS = (
@@ -18,6 +16,11 @@ TABLE_ICONS = (
     ("camera", "CAMERA_DATA"),
     ("simulation", "PHYSICS"),
     ("validation", "CHECKMARK"),
+)
+JOB_BUTTONS = (
+    ("acqlab.light_source_simulate", "RENDER_STILL"),
+    ("acqlab.light_source_reconstruct", "GRAPH"),
+    ("acqlab.light_source_validate", "CHECKMARK"),
 )
 
 
@@ -58,9 +61,7 @@ class VIEW3D_PT_acqlab_light_source(RigPanel, Panel):
         group = rig_group(context, KIND)
         box = layout.box()
         box.label(text="Luminaire", icon="LIGHT_SPOT")
-        row = box.row(align=True)
-        for preset in in_group(PRESETS, "luminaire"):
-            row.operator("acqlab.light_source_preset", text=preset.label).preset = preset.name
+        draw_preset_buttons(box, PRESETS, "luminaire", "acqlab.light_source_preset")
         col = box.column()
         col.prop(group, "luminaire_collection")
         col.prop(group, "luminaire_frame")
@@ -70,24 +71,13 @@ class VIEW3D_PT_acqlab_light_source(RigPanel, Panel):
         draw_table(box, group.luminaire)
         box = layout.box()
         box.label(text="Setup", icon="MESH_PLANE")
-        row = box.row(align=True)
-        for preset in in_group(PRESETS, "setup"):
-            row.operator("acqlab.light_source_setup", text=preset.label).setup = preset.name
+        draw_preset_buttons(box, PRESETS, "setup", "acqlab.light_source_setup", "setup")
         draw_table(box, group.setup)
         for table, icon in TABLE_ICONS:
             box = layout.box()
             box.label(text=table.capitalize(), icon=icon)
             draw_table(box, getattr(group, table))
-        row = layout.row(align=True)
-        row.scale_y = 1.3
-        row.enabled = not jobs.is_running()
-        row.operator("acqlab.light_source_simulate", icon="RENDER_STILL")
-        row.operator("acqlab.light_source_reconstruct", icon="GRAPH")
-        row.operator("acqlab.light_source_validate", icon="CHECKMARK")
-        if group.run_dir:
-            row = layout.row()
-            row.label(text=f"Run folder: {Path(group.run_dir).name}", icon="FILE_FOLDER")
-            row.operator("acqlab.open_folder", text="", icon="FILEBROWSER").path = group.run_dir
+        draw_jobs(layout, group, JOB_BUTTONS)
         draw_import(layout, context, group)
 
 

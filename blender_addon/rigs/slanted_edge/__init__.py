@@ -6,12 +6,11 @@ from __future__ import annotations
 from ...rig_template import BlenderRig
 from . import build, ops, panels, props
 
-RIG = BlenderRig(
-    kind=build.KIND,
-    property_classes=props.PROPERTY_CLASSES,
-    extra_props=props.EXTRA_PROPS,
-    operator_classes=ops.CLASSES,
-    panel_classes=panels.CLASSES,
+RIG = BlenderRig.from_folder(
+    build.KIND,
+    props,
+    ops,
+    panels,
     before_stage=build.before_stage,
     after_load=build.after_load,
     after_run=build.after_run,

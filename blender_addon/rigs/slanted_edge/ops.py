@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, StringProperty
+from bpy.props import FloatProperty, StringProperty
 from bpy.types import Operator
 
 from ....engine.errors import BadInput
 from ....engine.rigs.slanted_edge.presets import PRESETS
-from ...ops import RigJobOperator, report_problems
-from ...rig_template import preset_items, rig_group, stage_preset
+from ...ops import job_operator, preset_operator, report_problems
+from ...rig_template import rig_group
 from . import build
 
 KIND = build.KIND
@@ -51,41 +51,31 @@ class ACQLAB_OT_slanted_edge_edge_angle(Operator):
         return {"FINISHED"}
 
 
-class ACQLAB_OT_slanted_edge_preset(Operator):
-    """Set the scanner to a preset resembling a Minolta VI-910 or VI-700 (thesis table 4.1)"""
-
-    bl_idname = "acqlab.slanted_edge_preset"
-    bl_label = "Scanner Preset"
-    bl_options = {"REGISTER", "UNDO"}
-
-    preset: EnumProperty(
-        name="Preset", description="Scanner preset", items=preset_items(PRESETS, ("scanner",))
-    )
-
-    def execute(self, context):
-        preset = PRESETS[self.preset]
-        stage_preset(rig_group(context, KIND), preset)
-        self.report({"INFO"}, f"scanner set to {preset.label}")
-        return {"FINISHED"}
-
-
-class ACQLAB_OT_slanted_edge_simulate(RigJobOperator, Operator):
-    """Simulate a capture of the staged rig (python -m engine simulate)"""
-
-    bl_idname = "acqlab.slanted_edge_simulate"
-    bl_label = "Simulate"
-    acqlab_kind = KIND
-    acqlab_verb = "simulate"
-
-
-class ACQLAB_OT_slanted_edge_analyse(RigJobOperator, Operator):
-    """Fit the MTF of the last simulated capture with the panel's [analysis] settings
-    (python -m engine fit)"""
-
-    bl_idname = "acqlab.slanted_edge_analyse"
-    bl_label = "Analyse"
-    acqlab_kind = KIND
-    acqlab_verb = "fit"
+ACQLAB_OT_slanted_edge_preset = preset_operator(
+    KIND,
+    "acqlab.slanted_edge_preset",
+    "Scanner Preset",
+    "Set the scanner to a preset resembling a Minolta VI-910 or VI-700 (thesis table 4.1)",
+    PRESETS,
+    ("scanner",),
+    prop_doc="Scanner preset",
+    message="scanner set to {preset.label}",
+)
+ACQLAB_OT_slanted_edge_simulate = job_operator(
+    KIND,
+    "simulate",
+    "acqlab.slanted_edge_simulate",
+    "Simulate",
+    "Simulate a capture of the staged rig (python -m engine simulate)",
+)
+ACQLAB_OT_slanted_edge_analyse = job_operator(
+    KIND,
+    "fit",
+    "acqlab.slanted_edge_analyse",
+    "Analyse",
+    "Fit the MTF of the last simulated capture with the panel's [analysis] settings\n"
+    "    (python -m engine fit)",
+)
 
 
 class ACQLAB_OT_slanted_edge_import(Operator):

@@ -5,54 +5,61 @@ schema's ``active_when`` (:func:`...rig_template.draw_table`)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from bpy.types import Panel
 
 from ....engine.presets import in_group
 from ....engine.rigs.slanted_edge.presets import PRESETS
-from ... import jobs
-from ...rig_template import RigPanel, draw_table, rig_group
+from ...rig_template import (
+    RigPanel,
+    draw_jobs,
+    draw_preset_buttons,
+    draw_table,
+    property_column,
+    rig_group,
+)
 
 KIND = "slanted_edge"
+PARENT = "VIEW3D_PT_acqlab_slanted_edge"
+JOB_BUTTONS = (
+    ("acqlab.slanted_edge_simulate", "RENDER_STILL"),
+    ("acqlab.slanted_edge_analyse", "GRAPH"),
+)
 
 
 class _Panel(RigPanel):
     acqlab_kind = KIND
 
 
+class _SubPanel(_Panel):
+    """A sub-panel of the Slanted Edge panel."""
+
+    bl_parent_id = PARENT
+
+
+class _ClosedSubPanel(_SubPanel):
+    """A sub-panel of the Slanted Edge panel, closed at first."""
+
+    bl_options = {"DEFAULT_CLOSED"}
+
+
 class VIEW3D_PT_acqlab_slanted_edge(_Panel, Panel):
-    bl_idname = "VIEW3D_PT_acqlab_slanted_edge"
+    bl_idname = PARENT
     bl_label = "Slanted Edge"
     bl_order = 1
 
     def draw(self, context):
         group = rig_group(context, KIND)
         layout = self.layout
-        col = layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
+        col = property_column(layout)
         col.prop(group, "rig_name")
         col.prop(group, "seed")
-        row = layout.row(align=True)
-        row.scale_y = 1.3
-        running = jobs.is_running()
-        sub = row.row(align=True)
-        sub.enabled = not running
-        sub.operator("acqlab.slanted_edge_simulate", icon="RENDER_STILL")
-        sub.operator("acqlab.slanted_edge_analyse", icon="GRAPH")
-        row.operator("acqlab.slanted_edge_import", icon="IMPORT")
-        if group.run_dir:
-            row = layout.row()
-            row.label(text=f"Run folder: {Path(group.run_dir).name}", icon="FILE_FOLDER")
-            op = row.operator("acqlab.open_folder", text="", icon="FILEBROWSER")
-            op.path = group.run_dir
+        draw_jobs(layout, group, JOB_BUTTONS, [("acqlab.slanted_edge_import", "IMPORT")])
 
 
-class VIEW3D_PT_acqlab_slanted_edge_target(_Panel, Panel):
+class VIEW3D_PT_acqlab_slanted_edge_target(_SubPanel, Panel):
     bl_idname = "VIEW3D_PT_acqlab_slanted_edge_target"
     bl_label = "Target"
-    bl_parent_id = "VIEW3D_PT_acqlab_slanted_edge"
 
     def draw(self, context):
         group = rig_group(context, KIND)
@@ -91,21 +98,17 @@ class VIEW3D_PT_acqlab_slanted_edge_target(_Panel, Panel):
         layout.operator("acqlab.slanted_edge_create_target", text=text, icon="MESH_DATA")
 
 
-class VIEW3D_PT_acqlab_slanted_edge_scanner(_Panel, Panel):
+class VIEW3D_PT_acqlab_slanted_edge_scanner(_ClosedSubPanel, Panel):
     bl_idname = "VIEW3D_PT_acqlab_slanted_edge_scanner"
     bl_label = "Scanner"
-    bl_parent_id = "VIEW3D_PT_acqlab_slanted_edge"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         group = rig_group(context, KIND)
         scanner = group.scanner
         layout = self.layout
-        row = layout.row(align=True)
-        row.label(text="Preset")
-        for preset in in_group(PRESETS, "scanner"):
-            op = row.operator("acqlab.slanted_edge_preset", text=preset.label)
-            op.preset = preset.name
+        draw_preset_buttons(
+            layout, PRESETS, "scanner", "acqlab.slanted_edge_preset", label="Preset"
+        )
         layout.row().prop(scanner, "mode", expand=True)
         draw_table(layout, scanner, exclude=("mode",))
         box = layout.box()
@@ -113,11 +116,9 @@ class VIEW3D_PT_acqlab_slanted_edge_scanner(_Panel, Panel):
         draw_table(box, group.known_answer)
 
 
-class VIEW3D_PT_acqlab_slanted_edge_analysis(_Panel, Panel):
+class VIEW3D_PT_acqlab_slanted_edge_analysis(_ClosedSubPanel, Panel):
     bl_idname = "VIEW3D_PT_acqlab_slanted_edge_analysis"
     bl_label = "Post-processing and Analysis"
-    bl_parent_id = "VIEW3D_PT_acqlab_slanted_edge"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         group = rig_group(context, KIND)
@@ -128,11 +129,9 @@ class VIEW3D_PT_acqlab_slanted_edge_analysis(_Panel, Panel):
         draw_table(layout, group.analysis)
 
 
-class VIEW3D_PT_acqlab_slanted_edge_series(_Panel, Panel):
+class VIEW3D_PT_acqlab_slanted_edge_series(_ClosedSubPanel, Panel):
     bl_idname = "VIEW3D_PT_acqlab_slanted_edge_series"
     bl_label = "Series"
-    bl_parent_id = "VIEW3D_PT_acqlab_slanted_edge"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         series = rig_group(context, KIND).series
@@ -147,10 +146,9 @@ def _fmt(value: float, unit: str = "") -> str:
     return f"{value:.4g}{(' ' + unit) if unit else ''}"
 
 
-class VIEW3D_PT_acqlab_slanted_edge_results(_Panel, Panel):
+class VIEW3D_PT_acqlab_slanted_edge_results(_SubPanel, Panel):
     bl_idname = "VIEW3D_PT_acqlab_slanted_edge_results"
     bl_label = "Results"
-    bl_parent_id = "VIEW3D_PT_acqlab_slanted_edge"
 
     def draw(self, context):
         group = rig_group(context, KIND)
@@ -179,10 +177,9 @@ class VIEW3D_PT_acqlab_slanted_edge_results(_Panel, Panel):
         layout.prop(group, "import_all_scans")
 
 
-class VIEW3D_PT_acqlab_slanted_edge_plots(_Panel, Panel):
+class VIEW3D_PT_acqlab_slanted_edge_plots(_SubPanel, Panel):
     bl_idname = "VIEW3D_PT_acqlab_slanted_edge_plots"
     bl_label = "Plots"
-    bl_parent_id = "VIEW3D_PT_acqlab_slanted_edge"
 
     @classmethod
     def poll(cls, context):

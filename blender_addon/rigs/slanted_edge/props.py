@@ -17,6 +17,11 @@ from bpy.props import (
 from bpy.types import PropertyGroup
 
 
+def _figure(name: str, description: str):
+    """An MTF figure of the results: NaN until imported, four decimals."""
+    return FloatProperty(name=name, description=description, default=math.nan, precision=4)
+
+
 class ACQLAB_PG_se_plot(PropertyGroup):
     """One plot of the analysis, loaded as an image."""
 
@@ -33,36 +38,15 @@ class ACQLAB_PG_se_results(PropertyGroup):
     model_dir: StringProperty(
         name="Model folder", description="The imported model folder", subtype="DIR_PATH"
     )
-    mtf50_cyc_per_mm: FloatProperty(
-        name="MTF50 (cycles/mm)",
-        description="Frequency where the MTF falls to 0.5 (NaN: never)",
-        default=math.nan,
-        precision=4,
+    mtf50_cyc_per_mm: _figure(
+        "MTF50 (cycles/mm)", "Frequency where the MTF falls to 0.5 (NaN: never)"
     )
-    mtf10_cyc_per_mm: FloatProperty(
-        name="MTF10 (cycles/mm)",
-        description="Frequency where the MTF falls to 0.1 (NaN: never)",
-        default=math.nan,
-        precision=4,
+    mtf10_cyc_per_mm: _figure(
+        "MTF10 (cycles/mm)", "Frequency where the MTF falls to 0.1 (NaN: never)"
     )
-    mtf_at_nyquist: FloatProperty(
-        name="MTF at Nyquist",
-        description="The MTF at the scanner's Nyquist frequency",
-        default=math.nan,
-        precision=4,
-    )
-    nyquist_cyc_per_mm: FloatProperty(
-        name="Nyquist (cycles/mm)",
-        description="Half the sampling rate of the scan",
-        default=math.nan,
-        precision=4,
-    )
-    sample_spacing_mm: FloatProperty(
-        name="Point spacing (mm)",
-        description="Mean spacing of the scan's points",
-        default=math.nan,
-        precision=4,
-    )
+    mtf_at_nyquist: _figure("MTF at Nyquist", "The MTF at the scanner's Nyquist frequency")
+    nyquist_cyc_per_mm: _figure("Nyquist (cycles/mm)", "Half the sampling rate of the scan")
+    sample_spacing_mm: _figure("Point spacing (mm)", "Mean spacing of the scan's points")
     points_used: IntProperty(
         name="Points used", description="Scan points the analysis used", default=0
     )
