@@ -23,20 +23,28 @@ add-on's asynchronous path is kept (``jobs.SYNC_IN_BACKGROUND = False``) and the
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 import tomllib
-import traceback
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-EXT_ID = "acquisition_lab"
-MODULE = f"bl_ext.user_default.{EXT_ID}"
+from blender_helpers import (
+    EXT_ID,
+    MODULE,
+    ROOT,
+    Checks,
+    build_extension_zip,
+    check,
+    draw_all_panels,
+    needs_bpy,
+    phase_dirs,
+    run_phase,
+    undocumented_properties,
+)
+
 PHASE_TIMEOUT_S = 900
 
 # The rig of these tests: every table has non-default values; floats that single precision
@@ -98,66 +106,23 @@ CANCEL_RIG = {
 # pytest side
 
 
-def _have_bpy() -> bool:
-    return importlib.util.find_spec("bpy") is not None
-
-
 if "pytest" in sys.modules:
     import pytest
 
-    pytestmark = pytest.mark.skipif(
-        not _have_bpy(), reason="needs the bpy module (pip install bpy)"
-    )
+    pytestmark = needs_bpy()
 
     @pytest.fixture(scope="session")
     def extension_zip() -> Path:
         """The linux-x64 extension zip, built once per test session with Blender's tool."""
-        sys.path.insert(0, str(ROOT))
-        from engine import __version__
-
-        proc = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "tools" / "build_extension.py"),
-                "--platforms",
-                "linux-x64",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=1800,
-        )
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-        zip_path = ROOT / "dist" / f"{EXT_ID}-{__version__}-linux_x64.zip"
-        assert zip_path.is_file(), proc.stdout
-        return zip_path
+        return build_extension_zip()
 
     def _run_phase(phase: str, user_dir: Path, *args: str) -> dict:
-        env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_dir))
-        env.pop("PYTHONPATH", None)  # the extension must work from its installed copy alone
         report_path = Path(args[-1]) / f"{phase}.json"
-        proc = subprocess.run(
-            [sys.executable, str(Path(__file__).resolve()), phase, *args],
-            capture_output=True,
-            text=True,
-            timeout=PHASE_TIMEOUT_S,
-            env=env,
-            cwd=str(user_dir),
-        )
-        if not report_path.is_file():
-            raise AssertionError(
-                f"{phase} wrote no report (rc {proc.returncode}):\n{proc.stdout[-4000:]}\n"
-                f"{proc.stderr[-4000:]}"
-            )
-        report = json.loads(report_path.read_text())
-        report["_output"] = proc.stdout[-3000:] + proc.stderr[-3000:]
-        return report
+        return run_phase(__file__, [phase, *args], user_dir, report_path, PHASE_TIMEOUT_S)
 
     @pytest.fixture(scope="module")
     def blender(extension_zip, tmp_path_factory) -> dict:
-        base = tmp_path_factory.mktemp("blender")
-        user, work = base / "user", base / "work"
-        user.mkdir()
-        work.mkdir()
+        user, work = phase_dirs(tmp_path_factory, "blender")
         t0 = time.perf_counter()
         phase1 = _run_phase("phase1", user, str(extension_zip), str(work))
         phase2 = (
@@ -168,11 +133,7 @@ if "pytest" in sys.modules:
         return {"phase1": phase1, "phase2": phase2, "seconds": time.perf_counter() - t0}
 
     def _check(blender: dict, phase: str, name: str):
-        report = blender[phase]
-        check = report["checks"].get(name)
-        assert check is not None, f"{phase} did not reach {name!r}:\n{report.get('_output', '')}"
-        assert check["ok"], f"{phase} {name}: {check.get('detail')}"
-        return check
+        return check(blender[phase], name, phase)
 
     def test_build_script_makes_a_valid_zip(extension_zip):
         import zipfile
@@ -246,150 +207,6 @@ if "pytest" in sys.modules:
 
 # =============================================================================================
 # Blender side (runs in the subprocesses; imports bpy)
-
-
-class Checks:
-    """Collects named checks; a failing step is recorded with its traceback, not raised."""
-
-    def __init__(self, out_path: Path):
-        self.out_path = out_path
-        self.checks: dict[str, dict] = {}
-
-    def record(self, name: str, ok: bool, detail=None) -> None:
-        self.checks[name] = {"ok": bool(ok), "detail": detail}
-        self.save()
-
-    def step(self, name: str, fn) -> bool:
-        try:
-            result = fn()
-        except Exception:
-            self.record(name, False, traceback.format_exc())
-            return False
-        ok, detail = result if isinstance(result, tuple) else (True, result)
-        self.record(name, ok, detail)
-        return ok
-
-    def save(self) -> None:
-        self.out_path.write_text(json.dumps({"checks": self.checks}, indent=2, default=str))
-
-
-class RecordingLayout:
-    """A stand-in for ``UILayout``: checks every call against Blender's RNA.
-
-    Each ``prop`` name is checked against its data's RNA properties, each ``operator`` id
-    against ``bpy.ops`` (and the properties set on the returned operator against the operator's
-    RNA), each keyword and icon against the UILayout function's parameters; sub-layouts (row,
-    column, box, split, grid_flow ...) record into the same lists.
-    """
-
-    def __init__(self, bpy, problems: list, stats: dict, where: str):
-        object.__setattr__(self, "_bpy", bpy)
-        object.__setattr__(self, "_problems", problems)
-        object.__setattr__(self, "_stats", stats)
-        object.__setattr__(self, "_where", where)
-        rna = bpy.types.UILayout.bl_rna
-        object.__setattr__(self, "_functions", rna.functions)
-        object.__setattr__(self, "_attributes", set(rna.properties.keys()))
-        icons = rna.functions["prop"].parameters["icon"].enum_items.keys()
-        object.__setattr__(self, "_icons", set(icons))
-
-    SUBLAYOUTS = {"row", "column", "box", "split", "grid_flow", "column_flow", "menu_pie"}
-
-    def __setattr__(self, name, value):
-        if name not in self._attributes:
-            self._problems.append(f"{self._where}: layout has no attribute {name!r}")
-
-    def __getattr__(self, name):
-        if name not in self._functions:
-            self._problems.append(f"{self._where}: UILayout has no function {name!r}")
-            return lambda *a, **k: RecordingLayout(
-                self._bpy, self._problems, self._stats, self._where
-            )
-        params = [p.identifier for p in self._functions[name].parameters if not p.is_output]
-
-        def call(*args, **kwargs):
-            bound = dict(zip(params, args, strict=False))
-            for key in kwargs:
-                if key not in params:
-                    self._problems.append(f"{self._where}: {name}() has no argument {key!r}")
-            bound.update(kwargs)
-            icon = bound.get("icon")
-            if icon is not None and icon not in self._icons:
-                self._problems.append(f"{self._where}: {name}(): unknown icon {icon!r}")
-            self._stats[name] = self._stats.get(name, 0) + 1
-            if name in ("prop", "prop_enum", "prop_menu_enum", "props_enum", "prop_tabs_enum"):
-                self._check_prop(name, bound.get("data"), bound.get("property"))
-            elif name == "operator":
-                return self._operator(bound.get("operator", ""))
-            if name in self.SUBLAYOUTS:
-                return RecordingLayout(
-                    self._bpy, self._problems, self._stats, f"{self._where}.{name}"
-                )
-            return None
-
-        return call
-
-    def _check_prop(self, fn, data, prop):
-        if data is None or not hasattr(data, "bl_rna"):
-            self._problems.append(f"{self._where}: {fn}({data!r}, {prop!r}): data has no RNA")
-        elif prop not in data.bl_rna.properties.keys():
-            self._problems.append(
-                f"{self._where}: {fn}(): {type(data).__name__} has no property {prop!r}"
-            )
-        else:
-            self._stats["props_checked"] = self._stats.get("props_checked", 0) + 1
-
-    def _operator(self, op_id: str):
-        bpy = self._bpy
-        module, _, name = op_id.partition(".")
-        rna = None
-        if module and name and module in dir(bpy.ops) and name in dir(getattr(bpy.ops, module)):
-            try:
-                rna = getattr(getattr(bpy.ops, module), name).get_rna_type()
-            except (KeyError, AttributeError):
-                rna = None
-        if rna is None:
-            self._problems.append(f"{self._where}: operator {op_id!r} is not in bpy.ops")
-        else:
-            self._stats["operators_checked"] = self._stats.get("operators_checked", 0) + 1
-        return _OperatorStub(rna, op_id, self._problems, self._where)
-
-
-class _OperatorStub:
-    def __init__(self, rna, op_id, problems, where):
-        object.__setattr__(self, "_names", set(rna.properties.keys()) if rna else None)
-        object.__setattr__(self, "_id", op_id)
-        object.__setattr__(self, "_problems", problems)
-        object.__setattr__(self, "_where", where)
-
-    def __setattr__(self, name, value):
-        if self._names is not None and name not in self._names:
-            self._problems.append(f"{self._where}: operator {self._id} has no property {name!r}")
-
-
-def draw_all_panels(bpy, addon, preferences=None) -> tuple[bool, dict]:
-    """Draw every panel of the add-on (and the preferences) into recording layouts."""
-    from types import SimpleNamespace
-
-    problems: list[str] = []
-    stats: dict = {}
-    drawn = []
-    for cls in addon.CLASSES:
-        if not issubclass(cls, bpy.types.Panel):
-            continue
-        if hasattr(cls, "poll") and not cls.poll(bpy.context):
-            continue
-        for method in ("draw_header", "draw"):
-            if hasattr(cls, method):
-                fake = SimpleNamespace(layout=RecordingLayout(bpy, problems, stats, cls.__name__))
-                getattr(cls, method)(fake, bpy.context)
-        drawn.append(cls.__name__)
-    if preferences is not None:
-        fake = SimpleNamespace(layout=RecordingLayout(bpy, problems, stats, "preferences"))
-        type(preferences).draw(fake, bpy.context)
-        drawn.append("preferences")
-    checked = stats.get("props_checked", 0) + stats.get("operators_checked", 0)
-    return not problems, {"problems": problems, "drawn": drawn, "checked": checked, "stats": stats}
 
 
 def _toml_text(rig: dict) -> str:
@@ -557,22 +374,7 @@ def phase1(zip_path: str, work: str) -> None:
     checks.step("panels", lambda: draw_all_panels(bpy, addon, prefs))
 
     def property_docs():
-        missing = []
-        count = 0
-        for cls in addon.CLASSES:
-            if issubclass(cls, bpy.types.PropertyGroup):
-                props = cls.bl_rna.properties
-            elif issubclass(cls, bpy.types.Operator):
-                module, _, name = cls.bl_idname.partition(".")
-                props = getattr(getattr(bpy.ops, module), name).get_rna_type().properties
-            else:
-                continue
-            for prop in props:
-                if prop.identifier in ("rna_type", "name"):
-                    continue
-                count += 1
-                if not prop.name or not prop.description:
-                    missing.append(f"{cls.__name__}.{prop.identifier}")
+        missing, count = undocumented_properties(bpy, addon)
         return not missing and count > 60, {"missing": missing, "checked": count}
 
     checks.step("property_docs", property_docs)

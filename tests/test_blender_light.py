@@ -9,7 +9,7 @@ folder (``BLENDER_USER_RESOURCES``) installs the extension zip, then:
   denoiser, pixel filter 0.01, light threshold 0) and compares E = π L / ρ with the engine's
   reconstruction ``lf.irradiance_at_points`` (relative RMS ≤ 5 %);
 - renders the far-field IES light (non-zero);
-- draws the panel with the recording layout of ``test_blender_extension.py``, under Cycles and
+- draws the panel with the recording layout of ``blender_helpers.py``, under Cycles and
   EEVEE (the EEVEE message), and imports the plain-spot stand-in;
 - exports a small collection (an emissive quad and a mirror) to a luminaire file and checks it
   with the engine's ``validate_luminaire``.
@@ -20,161 +20,89 @@ source file, so a session running both builds it once.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import os
-import subprocess
 import sys
 import time
-import traceback
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-EXT_ID = "acquisition_lab"
-MODULE = f"bl_ext.user_default.{EXT_ID}"
+from blender_helpers import (
+    MODULE,
+    ROOT,
+    Checks,
+    RecordingLayout,
+    build_extension_zip,
+    check,
+    draw_all_panels,
+    needs_bpy,
+    phase_dirs,
+    run_phase,
+)
+
 RMS_BAR = 0.05
-
-
-def _have_bpy() -> bool:
-    return importlib.util.find_spec("bpy") is not None
-
-
-def _newest_source() -> float:
-    newest = 0.0
-    for folder in ("blender_addon", "engine", "tools"):
-        for p in (ROOT / folder).rglob("*"):
-            if p.is_file() and "__pycache__" not in p.parts:
-                newest = max(newest, p.stat().st_mtime)
-    for name in ("__init__.py", "blender_manifest.toml"):
-        if (ROOT / name).is_file():
-            newest = max(newest, (ROOT / name).stat().st_mtime)
-    return newest
 
 
 if "pytest" in sys.modules:
     import pytest
 
-    pytestmark = pytest.mark.skipif(
-        not _have_bpy(), reason="needs the bpy module (pip install bpy)"
-    )
+    pytestmark = needs_bpy()
 
     @pytest.fixture(scope="module")
     def light_zip() -> Path:
-        sys.path.insert(0, str(ROOT))
-        from engine import __version__
-
-        zip_path = ROOT / "dist" / f"{EXT_ID}-{__version__}-linux_x64.zip"
-        if zip_path.is_file() and zip_path.stat().st_mtime > _newest_source():
-            return zip_path
-        proc = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "tools" / "build_extension.py"),
-                "--platforms",
-                "linux-x64",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=1800,
-        )
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-        assert zip_path.is_file(), proc.stdout
-        return zip_path
+        return build_extension_zip(reuse_if_fresh=True)
 
     @pytest.fixture(scope="module")
     def report(light_zip, tmp_path_factory) -> dict:
-        base = tmp_path_factory.mktemp("blender_light")
-        user, work = base / "user", base / "work"
-        user.mkdir()
-        work.mkdir()
-        env = dict(os.environ, BLENDER_USER_RESOURCES=str(user))
-        env.pop("PYTHONPATH", None)
+        user, work = phase_dirs(tmp_path_factory, "blender_light")
         t0 = time.perf_counter()
-        proc = subprocess.run(
-            [sys.executable, str(Path(__file__).resolve()), "phase", str(light_zip), str(work)],
-            capture_output=True,
-            text=True,
-            timeout=900,
-            env=env,
-            cwd=str(user),
-        )
-        out = work / "phase.json"
-        if not out.is_file():
-            raise AssertionError(
-                f"no report (rc {proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
-            )
-        rep = json.loads(out.read_text())
-        rep["_output"] = proc.stdout[-3000:] + proc.stderr[-3000:]
+        args = ["phase", str(light_zip), str(work)]
+        rep = run_phase(__file__, args, user, work / "phase.json", 900)
         rep["_seconds"] = time.perf_counter() - t0
         print(f"light-source Blender phase: {rep['_seconds']:.1f} s")
         return rep
 
-    def _check(rep: dict, name: str):
-        check = rep["checks"].get(name)
-        assert check is not None, f"phase did not reach {name!r}:\n{rep.get('_output', '')}"
-        assert check["ok"], f"{name}: {check.get('detail')}"
-        return check
-
     def test_install(report):
-        _check(report, "install")
+        check(report, "install")
 
     def test_import_light_structure(report):
-        detail = _check(report, "import_structure")["detail"]
+        detail = check(report, "import_structure")["detail"]
         assert detail["spots"] == 25 and detail["far_field"] == 1
 
     def test_cycles_render_matches_engine_reconstruction(report):
-        detail = _check(report, "cycles_vs_engine")["detail"]
+        detail = check(report, "cycles_vs_engine")["detail"]
         print("Cycles vs engine:", detail)
         assert detail["rel_rms"] <= RMS_BAR
 
     def test_strength_control_drives_every_light(report):
-        _check(report, "strength_driver")
+        check(report, "strength_driver")
 
     def test_far_field_ies_light_renders(report):
-        _check(report, "far_field")
+        check(report, "far_field")
 
     def test_panel_draws_with_valid_names(report):
-        _check(report, "panel_cycles")
-        detail = _check(report, "panel_eevee")["detail"]
+        check(report, "panel_cycles")
+        detail = check(report, "panel_eevee")["detail"]
         assert detail["eevee_message"]
 
     def test_plain_spots_for_eevee(report):
-        _check(report, "plain_spots")
+        check(report, "plain_spots")
 
     def test_bad_model_folder_reports_and_cancels(report):
-        _check(report, "bad_folder")
+        check(report, "bad_folder")
 
     def test_preset_preview(report):
-        _check(report, "preset_preview")
+        check(report, "preset_preview")
 
     def test_panel_jobs_simulate_reconstruct_validate_import(report):
-        _check(report, "jobs_pipeline")
+        check(report, "jobs_pipeline")
 
     def test_export_luminaire(report):
-        detail = _check(report, "export_luminaire")["detail"]
+        detail = check(report, "export_luminaire")["detail"]
         assert detail["validated"]
 
 
 # =============================================================================================
 # subprocess side
-
-
-class Checks:
-    def __init__(self, out_path: Path):
-        self.out_path = out_path
-        self.checks: dict[str, dict] = {}
-
-    def step(self, name: str, fn) -> bool:
-        try:
-            result = fn()
-        except Exception:
-            self.checks[name] = {"ok": False, "detail": traceback.format_exc()}
-        else:
-            ok, detail = result if isinstance(result, tuple) else (True, result)
-            self.checks[name] = {"ok": bool(ok), "detail": detail}
-        self.out_path.write_text(json.dumps({"checks": self.checks}, indent=2, default=str))
-        return self.checks[name]["ok"]
 
 
 def _make_model(model_dir: Path):
@@ -264,7 +192,6 @@ def _render(bpy, path: Path):
 
 def phase(zip_path: str, work: str) -> None:
     sys.path.insert(0, str(ROOT))  # the repository's engine, for the synthetic model
-    sys.path.insert(0, str(ROOT / "tests"))
     import bpy
     import numpy as np
 
@@ -397,9 +324,6 @@ def phase(zip_path: str, work: str) -> None:
 
     checks.step("far_field", far_field)
 
-    sys.modules.pop("test_blender_extension", None)
-    from test_blender_extension import draw_all_panels
-
     def panel_cycles():
         scene = bpy.context.scene
         scene.render.engine = "CYCLES"
@@ -415,8 +339,6 @@ def phase(zip_path: str, work: str) -> None:
             "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in engines else ("BLENDER_EEVEE")
         )
         from types import SimpleNamespace
-
-        from test_blender_extension import RecordingLayout
 
         problems, stats, labels = [], {}, []
 

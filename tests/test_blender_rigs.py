@@ -11,61 +11,36 @@ tests below read.
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
-import subprocess
 import sys
-import traceback
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from blender_helpers import (
+    ROOT,
+    Checks,
+    check,
+    draw_all_panels,
+    needs_bpy,
+    phase_dirs,
+    run_phase,
+    undocumented_properties,
+)
+
 PACKAGE = "acquisition_lab"
-
-
-def _have_bpy() -> bool:
-    return importlib.util.find_spec("bpy") is not None
 
 
 if "pytest" in sys.modules:
     import pytest
 
-    pytestmark = pytest.mark.skipif(
-        not _have_bpy(), reason="needs the bpy module (pip install bpy)"
-    )
+    pytestmark = needs_bpy()
 
     @pytest.fixture(scope="module")
     def report(tmp_path_factory) -> dict:
-        base = tmp_path_factory.mktemp("blender_rigs")
-        user, work = base / "user", base / "work"
-        user.mkdir()
-        work.mkdir()
-        env = dict(os.environ, BLENDER_USER_RESOURCES=str(user))
-        env.pop("PYTHONPATH", None)
-        proc = subprocess.run(
-            [sys.executable, str(Path(__file__).resolve()), "phase", str(work)],
-            capture_output=True,
-            text=True,
-            timeout=600,
-            env=env,
-            cwd=str(user),
-        )
-        out = work / "phase.json"
-        if not out.is_file():
-            raise AssertionError(
-                f"no report (rc {proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
-            )
-        rep = json.loads(out.read_text())
-        rep["_output"] = proc.stdout[-3000:] + proc.stderr[-3000:]
-        return rep
-
-    def _check(rep: dict, name: str):
-        check = rep["checks"].get(name)
-        assert check is not None, f"phase did not reach {name!r}:\n{rep.get('_output', '')}"
-        assert check["ok"], f"{name}: {check.get('detail')}"
-        return check
+        user, work = phase_dirs(tmp_path_factory, "blender_rigs")
+        return run_phase(__file__, ["phase", str(work)], user, work / "phase.json", 600)
 
     def test_one_blender_record_per_engine_kind(report):
-        _check(report, "records")
+        check(report, "records")
 
     def test_extension_init_names_no_rig():
         text = (ROOT / "blender_addon" / "__init__.py").read_text()
@@ -76,51 +51,34 @@ if "pytest" in sys.modules:
 
     @pytest.mark.parametrize("kind", ["slanted_edge", "light_source"])
     def test_schema_blender_round_trip(report, kind):
-        _check(report, f"round_trip_{kind}")
+        check(report, f"round_trip_{kind}")
 
     def test_blend_save_and_reopen_keeps_every_rig(report):
-        _check(report, "reopen")
+        check(report, "reopen")
 
     def test_records_register_and_unregister_cleanly(report):
-        _check(report, "register_cycles")
+        check(report, "register_cycles")
 
     def test_active_when_greys_out_what_the_schema_says(report):
-        detail = _check(report, "active_when")["detail"]
+        detail = check(report, "active_when")["detail"]
         assert detail["greyed"] > 10 and detail["compared"] > 100, detail
 
     def test_panels_draw_with_valid_names(report):
-        detail = _check(report, "panels")["detail"]
+        detail = check(report, "panels")["detail"]
         assert detail["checked"] > 40, detail
 
     def test_job_buttons_pass_workers_and_dask_scheduler(report):
-        _check(report, "parallel_settings")
+        check(report, "parallel_settings")
 
     def test_analyse_refits_with_the_staged_analysis(report):
-        _check(report, "refit")
+        check(report, "refit")
 
     def test_every_property_has_a_name_and_a_description(report):
-        _check(report, "property_docs")
+        check(report, "property_docs")
 
 
 # =============================================================================================
 # subprocess side
-
-
-class Checks:
-    def __init__(self, out_path: Path):
-        self.out_path = out_path
-        self.checks: dict[str, dict] = {}
-
-    def step(self, name: str, fn) -> bool:
-        try:
-            result = fn()
-        except Exception:
-            self.checks[name] = {"ok": False, "detail": traceback.format_exc()}
-        else:
-            ok, detail = result if isinstance(result, tuple) else (True, result)
-            self.checks[name] = {"ok": bool(ok), "detail": detail}
-        self.out_path.write_text(json.dumps({"checks": self.checks}, indent=2, default=str))
-        return self.checks[name]["ok"]
 
 
 def nondefault_rig(kind: str) -> dict:
@@ -198,7 +156,6 @@ def _load_package():
 
 def phase(work: str) -> None:
     sys.path.insert(0, str(ROOT))  # the repository's engine, for the reference rigs
-    sys.path.insert(0, str(ROOT / "tests"))
     import bpy
 
     work_dir = Path(work)
@@ -347,8 +304,6 @@ def phase(work: str) -> None:
 
     checks.step("active_when", active_when)
 
-    from test_blender_extension import draw_all_panels
-
     def panels():
         total = {"checked": 0, "problems": [], "drawn": []}
         for kind in kinds:
@@ -426,20 +381,7 @@ def phase(work: str) -> None:
     checks.step("refit", refit)
 
     def property_docs():
-        missing = []
-        for cls in addon.CLASSES:
-            if issubclass(cls, bpy.types.PropertyGroup):
-                props = cls.bl_rna.properties
-            elif issubclass(cls, bpy.types.Operator):
-                module, _, name = cls.bl_idname.partition(".")
-                props = getattr(getattr(bpy.ops, module), name).get_rna_type().properties
-            else:
-                continue
-            for prop in props:
-                if prop.identifier not in ("rna_type", "name") and not (
-                    prop.name and prop.description
-                ):
-                    missing.append(f"{cls.__name__}.{prop.identifier}")
+        missing, _ = undocumented_properties(bpy, addon)
         return not missing, {"missing": missing}
 
     checks.step("property_docs", property_docs)
