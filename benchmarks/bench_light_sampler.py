@@ -23,6 +23,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXP
 import argparse  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -34,6 +35,33 @@ from engine.rigs.light_source import farfield as FF  # noqa: E402
 from engine.rigs.light_source import reconstruction as R  # noqa: E402
 from engine.rigs.light_source import sampler as SM  # noqa: E402
 from engine.rigs.light_source import synthetic as S  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """Acquisition geometry of one data set of thesis tables 6.2 and 6.3."""
+
+    name: str
+    setup: str
+    kind: str
+    views: tuple[int, int]
+    acquisition_width: float  # mm
+    distance: float  # d, S to M, mm
+    plane_size: tuple[float, float]  # size of M, mm
+
+    def grid(self) -> B.FilterGrid:
+        """The filter grid of this data set."""
+        return B.make_grid(self.kind, self.acquisition_width, self.views)
+
+
+#: Tables 6.2/6.3, the two largest data sets (the others are the scenes/light_*.toml).
+DATASETS = {
+    d.name: d
+    for d in (
+        Dataset("bike_light", "B", "bellq", (9, 7), 30.0, 750.0, (1200.0, 1200.0)),
+        Dataset("car_headlight", "B (ACME)", "bspline", (13, 9), 49.0, 750.0, (1220.0, 1070.0)),
+    )
+}
 
 
 def best_of(fn, repeat: int = 3) -> float:
@@ -56,8 +84,8 @@ def main() -> None:
     chunk = min(args.chunk, n_total)
     src = S.PinholePointSource(1.0, 40.0, 25.0, 6.0)
     cases = [
-        ("bike light", B.DATASETS["bike_light"]),
-        ("car headlight", B.DATASETS["car_headlight"]),
+        ("bike light", DATASETS["bike_light"]),
+        ("car headlight", DATASETS["car_headlight"]),
     ]
     rng = np.random.default_rng(1)
     t_base = best_of(lambda: rng.random(chunk))

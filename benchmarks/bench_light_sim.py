@@ -1,4 +1,4 @@
-"""Costs of the light-source rig simulation (engine/rigs/light_source/tracer.py).
+"""Costs of the light-source rig simulation (engine/rigs/light_source/photon_pass.py, reference_renders.py).
 
 Prints photons/s and the noise reached by ``photon_pass`` per preset at the rig's defaults
 (setup B, 5 × 5 views of a 30 mm bellq filter, M 1200 mm at 300², luminaire at 50 mm), the
@@ -16,8 +16,13 @@ import time
 
 import numpy as np
 
-from engine.rigs.light_source import bases, luminaires, tracer
+from engine.rigs.light_source import bases, luminaires
+from engine.rigs.light_source.photon_pass import photon_pass
 from engine.rigs.light_source.reconstruction import MeasurementPlane
+from engine.rigs.light_source.reference_renders import (
+    ground_truth_irradiance,
+    reference_position_render,
+)
 from engine.rigs.light_source.schema import LUMINAIRE_PRESETS, SCHEMA
 
 
@@ -30,11 +35,11 @@ def _baseline() -> float:
     rig = _rig()
     lum = luminaires.preset_luminaire("lambertian_disk")
     rng = np.random.default_rng(0)
-    tracer.ground_truth_irradiance(rig, lum, 750.0, 1200.0, 64, 64 * 64 * 64, rng)  # warm
+    ground_truth_irradiance(rig, lum, 750.0, 1200.0, 64, 64 * 64 * 64, rng)  # warm
     ts = []
     for _ in range(3):
         t0 = time.perf_counter()
-        tracer.ground_truth_irradiance(rig, lum, 750.0, 1200.0, 64, 64 * 64 * 64, rng)
+        ground_truth_irradiance(rig, lum, 750.0, 1200.0, 64, 64 * 64 * 64, rng)
         ts.append(time.perf_counter() - t0)
     return float(np.median(ts))
 
@@ -60,9 +65,7 @@ def main() -> None:
     )
     for name in args.presets.split(","):
         lum = luminaires.preset_luminaire(name)
-        r = tracer.photon_pass(
-            rig, lum, grid, plane, np.random.default_rng(1), photons=args.photons
-        )
+        r = photon_pass(rig, lum, grid, plane, np.random.default_rng(1), photons=args.photons)
         at_default = r["noise_rel"] * math.sqrt(args.photons / default_n)
         print(
             f"{name:16s} {r['wall_s']:7.2f} {r['photons_per_s'] / 1e6:7.3f} "
@@ -73,21 +76,21 @@ def main() -> None:
     small["filter"]["resolution"] = 64
     small["camera"].update(width_px=128, height_px=128, height_mm=600.0, tilt_deg=30.0)
     lum = luminaires.preset_luminaire("flashlight")
-    tracer.reference_position_render(small, lum, grid, 2, 2, "positive", 16)  # warm
+    reference_position_render(small, lum, grid, 2, 2, "positive", 16)  # warm
     print("\nreference_position_render (setup B, flashlight, camera 128², M 64²)")
     for spp in (64, 256):
         t0 = time.perf_counter()
-        tracer.reference_position_render(small, lum, grid, 2, 2, "positive", spp)
+        reference_position_render(small, lum, grid, 2, 2, "positive", spp)
         dt = time.perf_counter() - t0
         print(f"  spp {spp:4d}: {dt:6.2f} s  ×base {dt / base:6.1f}")
     print("\nground_truth_irradiance (flashlight, 128² at 750 mm, 1200 mm; noise from 2 seeds)")
     for spp in (64, 256):
         t0 = time.perf_counter()
-        a = tracer.ground_truth_irradiance(
+        a = ground_truth_irradiance(
             rig, lum, 750.0, 1200.0, 128, 128 * 128 * spp, np.random.default_rng(1)
         ).mean(-1)
         dt = time.perf_counter() - t0
-        b = tracer.ground_truth_irradiance(
+        b = ground_truth_irradiance(
             rig, lum, 750.0, 1200.0, 128, 128 * 128 * spp, np.random.default_rng(2)
         ).mean(-1)
         m = (a + b) / 2

@@ -15,6 +15,7 @@ import pytest
 from scipy import integrate
 
 from engine.rigs.light_source import bases as B
+from engine.rigs.light_source import profiles as P
 
 RNG = np.random.default_rng(20040601)
 DUALS = ("moment", "half_knot")
@@ -31,35 +32,35 @@ def test_bellq_is_eq_6_8():
     x = RNG.uniform(-1.5, 1.5, 2000)
     a = np.abs(x)
     ref = np.where(a <= 0.5, 1 - 2 * x**2, np.where(a <= 1, 2 * (a - 1) ** 2, 0.0))
-    assert np.allclose(B.phi_bellq(x), ref, atol=1e-15)
+    assert np.allclose(P.phi_bellq(x), ref, atol=1e-15)
 
 
 def test_bspline_is_the_thesis_form():
     y = RNG.uniform(-1.3, 1.3, 2000)
-    assert np.allclose(B.phi_bspline(1.5 * y), B.phi_bspline_thesis(y), atol=1e-15)
+    assert np.allclose(P.phi_bspline(1.5 * y), P.phi_bspline_thesis(y), atol=1e-15)
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 def test_partition_of_unity_and_unit_integral(kind):
     x = RNG.uniform(-3, 3, 5000)
-    s = sum(B.profile(kind)(x - m) for m in range(-6, 7))
+    s = sum(P.profile(kind)(x - m) for m in range(-6, 7))
     assert np.max(np.abs(s - 1)) < 1e-14
-    assert B.profile(kind).total == pytest.approx(1.0, abs=1e-15)
+    assert P.profile(kind).total == pytest.approx(1.0, abs=1e-15)
 
 
 @pytest.mark.parametrize("dual", DUALS)
 def test_bellq_dual_biorthogonality_by_quadrature(dual):
     """eq. 6.2: ∫ φ'(x) φ_bellq(x − j) dx = δ_0j for all j (only |j| ≤ 2 can be non-zero)."""
-    f = B.BELLQ_DUALS[dual]
+    f = P.BELLQ_DUALS[dual]
     breaks = list(np.arange(-3, 3.01, 0.25))
     for j in range(-4, 5):
-        val = _quad(lambda x, j=j: float(f(x) * B.BELLQ(x - j)), -3.0, 3.0, breaks)
+        val = _quad(lambda x, j=j: float(f(x) * P.BELLQ(x - j)), -3.0, 3.0, breaks)
         assert val == pytest.approx(1.0 if j == 0 else 0.0, abs=1e-12), j
 
 
 @pytest.mark.parametrize("dual", DUALS)
 def test_bellq_dual_support_and_c1(dual):
-    f = B.BELLQ_DUALS[dual]
+    f = P.BELLQ_DUALS[dual]
     out = np.concatenate([np.linspace(-4, -2, 50), np.linspace(2, 4, 50)])
     assert np.all(f(out) == 0)
     assert f.left == -2 and f.right == 2  # 4 spacings: the acquisition width of table 6.2
@@ -77,36 +78,36 @@ def test_bellq_dual_support_and_c1(dual):
 def test_dual_partition_of_unity(dual):
     """Σ_m φ'(x − m) = 1: the adjoint reproduces constants (power conservation)."""
     x = RNG.uniform(-2, 2, 5000)
-    s = sum(B.BELLQ_DUALS[dual](x - m) for m in range(-6, 7))
+    s = sum(P.BELLQ_DUALS[dual](x - m) for m in range(-6, 7))
     assert np.max(np.abs(s - 1)) < 1e-13
 
 
 def test_first_moment_only_for_the_moment_dual():
     x = RNG.uniform(-2, 2, 5000)
-    lin = {d: sum(m * B.BELLQ_DUALS[d](x - m) for m in range(-6, 7)) for d in DUALS}
+    lin = {d: sum(m * P.BELLQ_DUALS[d](x - m) for m in range(-6, 7)) for d in DUALS}
     assert np.max(np.abs(lin["moment"] - x)) < 1e-12
     assert np.max(np.abs(lin["half_knot"] - x)) > 0.01  # the reason it is not the default
 
 
 def test_derivation_reproduces_the_rational_dual_and_norms():
-    half = B.derive_bellq_dual(0.5, 0)
+    half = P.derive_bellq_dual(0.5, 0)
     x = np.linspace(-2.5, 2.5, 2001)
     assert half.free == 0 and half.residual < 1e-13
-    assert np.max(np.abs(half.profile(x) - B.BELLQ_DUAL_HALF_KNOT(x))) < 1e-13
+    assert np.max(np.abs(half.profile(x) - P.BELLQ_DUAL_HALF_KNOT(x))) < 1e-13
     assert half.coeffs == pytest.approx([7 / 416, -189 / 416, 23 / 16], abs=1e-14)
-    mom = B.derive_bellq_dual(0.25, 1)
+    mom = P.derive_bellq_dual(0.25, 1)
     assert mom.free == 1 and mom.residual < 1e-13
-    assert np.max(np.abs(mom.profile(x) - B.BELLQ_DUAL(x))) == 0
+    assert np.max(np.abs(mom.profile(x) - P.BELLQ_DUAL(x))) == 0
     # noise gain: the documented norms, both above the infinite orthogonal dual (1.1702)
     assert half.norm == pytest.approx(1.18369, abs=1e-5)
     assert mom.norm == pytest.approx(1.17325, abs=1e-5)
     xs = np.linspace(-2, 2, 400001)
-    norm = math.sqrt(np.trapz(B.BELLQ_DUAL(xs) ** 2, xs))
+    norm = math.sqrt(np.trapz(P.BELLQ_DUAL(xs) ** 2, xs))
     assert norm == pytest.approx(mom.norm, abs=1e-6)
 
 
 def test_piecewise_quadratic_antiderivatives():
-    p = B.BELLQ_DUAL
+    p = P.BELLQ_DUAL
     xs = np.linspace(-2.5, 2.5, 50001)
     f = p(xs)
     c1 = np.concatenate([[0], np.cumsum((f[1:] + f[:-1]) / 2 * np.diff(xs))])
@@ -117,13 +118,13 @@ def test_piecewise_quadratic_antiderivatives():
 
 
 def test_gram_matrices():
-    assert B.gram_toeplitz("bspline") == pytest.approx([11 / 20, 13 / 60, 1 / 120], abs=1e-15)
-    assert B.gram_toeplitz("bellq") == pytest.approx([23 / 30, 7 / 60], abs=1e-15)
+    assert P.gram_toeplitz("bspline") == pytest.approx([11 / 20, 13 / 60, 1 / 120], abs=1e-15)
+    assert P.gram_toeplitz("bellq") == pytest.approx([23 / 30, 7 / 60], abs=1e-15)
     g01 = _quad(
-        lambda x: float(B.BSPLINE(x) * B.BSPLINE(x - 1)), -2, 3, [-1.5, -0.5, 0.5, 1.5, 2.5]
+        lambda x: float(P.BSPLINE(x) * P.BSPLINE(x - 1)), -2, 3, [-1.5, -0.5, 0.5, 1.5, 2.5]
     )
     assert g01 == pytest.approx(13 / 60, abs=1e-14)
-    g = B.gram_matrix("bspline", 6)
+    g = P.gram_matrix("bspline", 6)
     assert g.shape == (6, 6) and np.allclose(g, g.T) and g[0, 3] == 0
 
 
@@ -134,7 +135,7 @@ def _gl_nodes(lo, hi, step, order=4):
     return (mid[:, None] + half * gx).ravel(), np.tile(half * gw, mid.size)
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 def test_finite_grid_duals_are_biorthogonal(kind):
     """eq. 6.2 on a finite grid, edge filters included (bspline: through the inverse Gram)."""
     b = B.FilterBasis1D(kind, 2.5, 7, offset=1.0)
@@ -184,7 +185,7 @@ def test_bspline_boundary_weight_and_padding():
     assert np.max(np.abs(weight(7, 8, x) - 1)) < 1e-3
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 def test_overlapping_matches_dense_evaluation(kind):
     b = B.FilterBasis1D(kind, 3.0, 6, offset=-1.0)
     x = RNG.uniform(-20, 20, 3000)
@@ -200,11 +201,10 @@ def test_grid_geometry_follows_table_6_2():
     assert g.u.acquisition_width == 30.0
     assert np.allclose(g.u.centres, 7.5 * np.arange(-4, 5))
     assert np.allclose(g.v.centres, 7.5 * np.arange(-3, 4))
-    car = B.DATASETS["car_headlight"]
-    gc = car.grid()
+    gc = B.make_grid("bspline", 49.0, (13, 9))  # table 6.3, car headlight (ACME)
     assert gc.kind == "bspline" and gc.shape == (13, 9)
     assert gc.u.spacing == pytest.approx(49 / 3) and gc.u.reconstruction_width == pytest.approx(49)
-    assert B.DATASETS["flashlight"].grid().u.spacing == 2.5  # 10 mm filter, setup A
+    assert B.make_grid("bellq", 10.0, (9, 9)).u.spacing == 2.5  # 10 mm filter, setup A
     assert g.u.cell_count == 10 and gc.u.cell_count == 15  # 1/4 resp. 1/9 cells (fig. 6.12)
 
 
@@ -218,7 +218,7 @@ def test_split_exposures_and_film_images():
     assert np.allclose(B.combine_exposures(pos, neg), f)
     film = g.film_images(128)
     # sampled at pixel centres, which miss the peak at 0 by half a pixel
-    assert film["scale"] == pytest.approx(float(B.BELLQ_DUAL(0.0)) ** 2, rel=5e-3)
+    assert film["scale"] == pytest.approx(float(P.BELLQ_DUAL(0.0)) ** 2, rel=5e-3)
     assert max(film["positive"].max(), film["negative"].max()) == pytest.approx(1.0)
     assert film["negative"].max() > 0.1
     fb = B.make_grid("bspline", 49.0, (3, 3)).film_images(64)

@@ -14,6 +14,7 @@ import pytest
 
 from engine.rigs.light_source import bases as B
 from engine.rigs.light_source import farfield as FF
+from engine.rigs.light_source import profiles as P
 from engine.rigs.light_source import reconstruction as R
 from engine.rigs.light_source import synthetic as S
 
@@ -24,7 +25,7 @@ DISK = S.LambertianDisk(10.0, 30.0, 1000.0)
 @pytest.fixture(scope="module")
 def fields():
     out = {}
-    for kind in B.KINDS:
+    for kind in P.KINDS:
         grid = B.make_grid(kind, 30.0, (7, 7))
         raw = DISK.measure(grid, PLANE, radial=8, angular=32)
         lf = R.LightField.from_measurements(grid, PLANE, raw)

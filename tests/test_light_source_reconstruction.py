@@ -19,8 +19,10 @@ from scipy import integrate
 
 from engine.rigs.light_source import bases as B
 from engine.rigs.light_source import direct as D
+from engine.rigs.light_source import profiles as P
 from engine.rigs.light_source import reconstruction as R
 from engine.rigs.light_source import synthetic as S
+from engine.units import MM2_TO_M2
 
 PLANE = R.MeasurementPlane.centred(750.0, (600.0, 600.0), (150, 150))
 DISK = S.LambertianDisk(10.0, 30.0, 1000.0)
@@ -32,7 +34,7 @@ RNG = np.random.default_rng(6)
 @pytest.fixture(scope="module")
 def raws():
     out = {}
-    for kind in B.KINDS:
+    for kind in P.KINDS:
         grid = B.make_grid(kind, 30.0, (7, 7))
         out[kind, "disk"] = (grid, DISK.measure(grid, PLANE, radial=8, angular=32))
         out[kind, "pinhole"] = (grid, PINHOLE.measure(grid, PLANE))
@@ -69,7 +71,7 @@ TOL = {
 }
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 @pytest.mark.parametrize("lum", ["disk", "pinhole"])
 def test_known_answer_irradiance(raws, kind, lum):
     grid, raw = raws[kind, lum]
@@ -97,7 +99,7 @@ def test_box_filter_costs_first_order_errors_on_m(raws):
     assert _rel_err(lf, "disk", 750.0, "box") > 20 * _rel_err(lf, "disk", 750.0, "bilinear")
 
 
-def _profile_scalar(p: B.PiecewiseQuadratic, x: float) -> float:
+def _profile_scalar(p: P.PiecewiseQuadratic, x: float) -> float:
     k = math.floor((x - p.left) / p.step)
     if k < 0 or k >= p.n:
         return 0.0
@@ -116,7 +118,7 @@ def test_disk_measurement_against_scipy():
     plane = R.MeasurementPlane.centred(750.0, (600.0, 600.0), (6, 6))
     raw = DISK.measure(grid, plane, radial=16, angular=64, pixel_samples=1)
     d = plane.distance
-    prof = B.BELLQ_DUAL
+    prof = P.BELLQ_DUAL
     h = grid.u.spacing
     for m, n, i, j in [(1, 1, 2, 3), (0, 1, 4, 2)]:
         s, t = plane.s_centres[i], plane.t_centres[j]
@@ -153,7 +155,7 @@ def test_disk_measurement_against_scipy():
         assert raw[m, n, i, j] == pytest.approx(ref, rel=1e-4, abs=1e-9)
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 def test_exact_reconstruction_of_the_span(kind):
     """eq. 6.4-6.6: L = f(u, v)·c(s, t)/g with f in span{Φ_mn}, c box on M, is reproduced exactly."""
     grid = B.make_grid(kind, 12.0, (4, 5), offset=(1.0, -2.0))
@@ -245,7 +247,7 @@ def test_power_is_the_same_on_every_plane(raws, z):
     half = (300 + 40) * z / 750 + 40 * abs(1 - 750 / z)  # covers every ray through M
     x = np.linspace(-half, half, 801)
     e = lf.irradiance_parallel(z, x, x)
-    power = np.trapz(np.trapz(e, x, axis=1), x) * R.MM2_TO_M2
+    power = np.trapz(np.trapz(e, x, axis=1), x) * MM2_TO_M2
     assert power == pytest.approx(lf.total_power(), rel=2e-4)  # trapezoid rule on kinks
 
 

@@ -17,9 +17,11 @@ import pytest
 from scipy import stats
 
 from engine.rigs.light_source import bases as B
+from engine.rigs.light_source import profiles as P
 from engine.rigs.light_source import reconstruction as R
 from engine.rigs.light_source import sampler as SM
 from engine.rigs.light_source import synthetic as S
+from engine.units import MM2_TO_M2
 
 PLANE = R.MeasurementPlane.centred(750.0, (600.0, 600.0), (60, 60))
 DISK = S.LambertianDisk(10.0, 30.0, 1000.0)
@@ -30,7 +32,7 @@ ALPHA = 1e-3
 @pytest.fixture(scope="module")
 def fields():
     out = {}
-    for kind in B.KINDS:
+    for kind in P.KINDS:
         grid = B.make_grid(kind, 30.0, (7, 7))
         out[kind] = R.LightField.from_measurements(
             grid, PLANE, DISK.measure(grid, PLANE, radial=8, angular=32)
@@ -53,7 +55,7 @@ def _expected(lf, z, edges, interp, sub=16):
     width = edges[1] - edges[0]
     xs = edges[0] + (np.arange(nb * sub) + 0.5) * width / sub
     e = lf.irradiance_parallel(z, xs, xs, interp)
-    return e.reshape(nb, sub, nb, sub).mean(axis=(1, 3)) * width**2 * R.MM2_TO_M2
+    return e.reshape(nb, sub, nb, sub).mean(axis=(1, 3)) * width**2 * MM2_TO_M2
 
 
 def _max_z(h1, h2, expected, n):
@@ -107,7 +109,7 @@ def test_the_test_can_fail(fields):
     assert _max_z(h1, h2, _expected(lf, 3000.0, edges, "bilinear"), N) > 10
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 def test_clamp_is_exact_for_the_clamped_field_and_reports_the_bias(fields, kind):
     lf = fields[kind]
     tab = SM.build_photon_table(lf, "filter", "clamp")
@@ -136,7 +138,7 @@ def test_clamp_is_exact_for_the_clamped_field_and_reports_the_bias(fields, kind)
     )  # nearly all discarded energy lands in the window
 
 
-@pytest.mark.parametrize("kind", B.KINDS)
+@pytest.mark.parametrize("kind", P.KINDS)
 def test_pointwise_clamp_of_the_cell_table(fields, kind):
     """cell + clamp removes only the negative radiance: less than the nodal clamp."""
     lf = fields[kind]

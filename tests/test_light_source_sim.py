@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 
 from engine.errors import BadInput, Interrupted
-from engine.rigs.light_source import bases, luminaires, synthetic, tracer
+from engine.rigs.light_source import bases, luminaires, synthetic
+from engine.rigs.light_source import reference_renders as refs
+from engine.rigs.light_source.photon_pass import photon_pass
 from engine.rigs.light_source.reconstruction import LightField, MeasurementPlane
 from engine.rigs.light_source.schema import LUMINAIRE_PRESETS, SCHEMA
 
@@ -122,7 +124,7 @@ def _disk_case(kind: str, photons: int, seed: int = 1):
     rig = _rig(luminaire={"distance_mm": 50.0, "power_w": 1.0})
     grid = bases.make_grid(kind, 30.0, (3, 3))
     plane = MeasurementPlane.centred(750.0, (600.0, 600.0), (12, 12))
-    res = tracer.photon_pass(
+    res = photon_pass(
         rig,
         luminaires.preset_luminaire("lambertian_disk"),
         grid,
@@ -163,7 +165,7 @@ def test_photon_pass_matches_pinhole_point_source():
     rig = _rig(luminaire={"distance_mm": 30.0, "power_w": 4 * math.pi})  # I0 = 1 W/sr
     grid = bases.make_grid("bellq", 30.0, (3, 3))
     plane = MeasurementPlane.centred(750.0, (600.0, 600.0), (12, 12))
-    res = tracer.photon_pass(
+    res = photon_pass(
         rig,
         luminaires.preset_luminaire("pinhole_point"),
         grid,
@@ -190,7 +192,7 @@ def test_photon_pass_is_deterministic_and_cancellable():
     plane = MeasurementPlane.centred(750.0, (1200.0, 1200.0), (16, 16))
     lum = luminaires.preset_luminaire("headlight")
     calls = []
-    a = tracer.photon_pass(
+    a = photon_pass(
         rig,
         lum,
         grid,
@@ -200,15 +202,13 @@ def test_photon_pass_is_deterministic_and_cancellable():
         batch=20_000,
         progress=lambda f, m: calls.append(f),
     )
-    b = tracer.photon_pass(
-        rig, lum, grid, plane, np.random.default_rng(9), photons=60_000, batch=20_000
-    )
+    b = photon_pass(rig, lum, grid, plane, np.random.default_rng(9), photons=60_000, batch=20_000)
     assert np.array_equal(a["positive"], b["positive"])
     assert np.array_equal(a["negative"], b["negative"])
     assert calls == pytest.approx([1 / 3, 2 / 3, 1.0])
     assert 0.5 < a["crossed"] <= 1.0
     with pytest.raises(Interrupted):
-        tracer.photon_pass(
+        photon_pass(
             rig, lum, grid, plane, np.random.default_rng(9), photons=60_000, cancelled=lambda: True
         )
 
@@ -222,7 +222,7 @@ def test_ground_truth_matches_closed_form_disk():
     lum = luminaires.preset_luminaire("lambertian_disk")
     n = 32
     runs = [
-        tracer.ground_truth_irradiance(
+        refs.ground_truth_irradiance(
             rig, lum, 400.0, 600.0, n, n * n * 256, np.random.default_rng(k)
         )
         for k in (0, 1)
@@ -259,11 +259,10 @@ def test_reference_render_matches_photon_pass(setup):
     grid = bases.make_grid("bellq", 30.0, (5, 5))
     plane = MeasurementPlane.centred(750.0, (1200.0, 1200.0), (res_m, res_m))
     lum = luminaires.preset_luminaire("lambertian_disk")
-    pp = tracer.photon_pass(rig, lum, grid, plane, np.random.default_rng(2), photons=1_000_000)
+    pp = photon_pass(rig, lum, grid, plane, np.random.default_rng(2), photons=1_000_000)
     m, n = 2, 1
     refs = [
-        tracer.reference_position_render(rig, lum, grid, m, n, "positive", 64, seed=k)
-        for k in (0, 1)
+        refs.reference_position_render(rig, lum, grid, m, n, "positive", 64, seed=k) for k in (0, 1)
     ]
     a = pp["positive"][m, n].mean(axis=-1)
     r1, r2 = (r["irradiance"].mean(axis=-1) for r in refs)
@@ -284,8 +283,8 @@ def test_reference_render_matches_photon_pass(setup):
 def test_measured_cone_size():
     rig = _rig()
     d = rig["setup"]["distance_mm"]
-    assert tracer.measured_cone_size_mm(rig, d) == pytest.approx(rig["setup"]["width_mm"])
+    assert refs.measured_cone_size_mm(rig, d) == pytest.approx(rig["setup"]["width_mm"])
     grid = bases.make_grid("bellq", 30.0, (5, 5))
     u = grid.u.centres[-1] + grid.u.acquisition_width / 2
-    assert tracer.measured_cone_size_mm(rig, 0.0) == pytest.approx(2 * u)
-    assert tracer.measured_cone_size_mm(rig, 3 * d) == pytest.approx(3 * 1200 + 2 * 2 * u)
+    assert refs.measured_cone_size_mm(rig, 0.0) == pytest.approx(2 * u)
+    assert refs.measured_cone_size_mm(rig, 3 * d) == pytest.approx(3 * 1200 + 2 * 2 * u)

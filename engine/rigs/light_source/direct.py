@@ -23,8 +23,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bases import profile
-from .reconstruction import MM2_TO_M2, LightField
+from ...units import MM2_TO_M2
+from .profiles import profile
+from .reconstruction import LightField
 
 
 def spot_positions(lf: LightField) -> np.ndarray:

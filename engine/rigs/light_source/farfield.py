@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .reconstruction import MM2_TO_M2, LightField, _contract, axis_kernel
+from ...units import MM2_TO_M2
+from .reconstruction import LightField, _contract, axis_kernel
 
 # ---------------------------------------------------------------------------------------------
 # intensity from the light field

@@ -50,7 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from ...units import MM2_TO_M2
-from .bases import BSPLINE_PAD, FilterBasis1D, FilterGrid, pad_measurements, profile
+from .bases import FilterBasis1D, FilterGrid, pad_measurements
+from .profiles import BSPLINE_PAD, profile
 
 MODELS = ("exact", "shift_invariant")
 INTERPS = ("bilinear", "box")

@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bases import OVERLAP, profile
+from .profiles import OVERLAP, profile
 from .reconstruction import LightField
 
 STRATEGIES = ("filter", "cell")

@@ -20,6 +20,7 @@ import numpy as np
 
 from ...atomic import write_json
 from ...errors import BadInput
+from ...units import MM2_TO_M2
 
 _PASS_CACHE: dict[str, dict] = {}
 
@@ -125,7 +126,7 @@ def _photon_pass(rig: dict, root: Path | None, progress, variant: str | None) ->
         {k: rig[k] for k in ("seed", "luminaire", "setup", "filter", "simulation")}, sort_keys=True
     ) + str(root)
     if key not in _PASS_CACHE:
-        from .tracer import photon_pass
+        from .photon_pass import photon_pass
 
         lum = load_rig_luminaire(rig, root)
         rng = np.random.default_rng([rig["seed"], 6151])
@@ -215,7 +216,7 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
 
 def read_frames(capture, rig: dict) -> np.ndarray:
     """The recorded images as the raw array ``from_measurements`` takes (± combined)."""
-    from .bases import combine_exposures
+    from .bases import combine_exposures, film_scale
     from .model_io import image_to_gobo, read_exr
 
     f = rig["filter"]
@@ -237,8 +238,6 @@ def read_frames(capture, rig: dict) -> np.ndarray:
         stacks[part] = arr
     if "raw" in stacks:
         return stacks["raw"]
-    from .tracer import film_scale  # the exact maximum of |F| the films are normalised by
-
     return combine_exposures(stacks["pos"], stacks["neg"], film_scale(make_grid(rig)))
 
 
@@ -370,7 +369,7 @@ def _photon_test(table, lf, z, x, y, rng, n, bins=16) -> dict:
     e = np.asarray(lf.irradiance_parallel(z, cx, cy), float)
     if e.ndim == 3:
         e = e.mean(axis=2)
-    area_m2 = (fx[1] - fx[0]) * (fy[1] - fy[0]) * 1e-6
+    area_m2 = (fx[1] - fx[0]) * (fy[1] - fy[0]) * MM2_TO_M2
     exp = (e * area_m2).reshape(bins, k, bins, k).sum(axis=(1, 3))
     sel = exp > 0.01 * exp.max()
     z_scores = (obs[sel] - exp[sel]) / np.sqrt(np.maximum(var[sel], 1e-300))
@@ -395,8 +394,8 @@ def validate(capture, model_dir: Path, progress) -> dict:
     from . import plots
     from .farfield import far_field, far_field_irradiance
     from .model_io import read_light_model
+    from .reference_renders import ground_truth_irradiance
     from .sampler import PhotonTable
-    from .tracer import ground_truth_irradiance
 
     rig = capture.rig
     index, lf = read_light_model(model_dir)

@@ -28,8 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...units import MM2_TO_M2
 from .bases import FilterGrid
-from .reconstruction import MM2_TO_M2, MeasurementPlane
+from .reconstruction import MeasurementPlane
 
 
 def _pixel_points(plane: MeasurementPlane, samples: int) -> tuple[np.ndarray, ...]:
