@@ -15,7 +15,7 @@ import pytest
 
 from engine.errors import BadInput, Interrupted
 from engine.rigs.light_source import bases, luminaires, synthetic
-from engine.rigs.light_source import reference_renders as refs
+from engine.rigs.light_source import reference_renders
 from engine.rigs.light_source.photon_pass import photon_pass
 from engine.rigs.light_source.reconstruction import LightField, MeasurementPlane
 from engine.rigs.light_source.schema import LUMINAIRE_PRESETS, SCHEMA
@@ -222,7 +222,7 @@ def test_ground_truth_matches_closed_form_disk():
     lum = luminaires.preset_luminaire("lambertian_disk")
     n = 32
     runs = [
-        refs.ground_truth_irradiance(
+        reference_renders.ground_truth_irradiance(
             rig, lum, 400.0, 600.0, n, n * n * 256, np.random.default_rng(k)
         )
         for k in (0, 1)
@@ -261,11 +261,12 @@ def test_reference_render_matches_photon_pass(setup):
     lum = luminaires.preset_luminaire("lambertian_disk")
     pp = photon_pass(rig, lum, grid, plane, np.random.default_rng(2), photons=1_000_000)
     m, n = 2, 1
-    refs = [
-        refs.reference_position_render(rig, lum, grid, m, n, "positive", 64, seed=k) for k in (0, 1)
+    renders = [
+        reference_renders.reference_position_render(rig, lum, grid, m, n, "positive", 64, seed=k)
+        for k in (0, 1)
     ]
     a = pp["positive"][m, n].mean(axis=-1)
-    r1, r2 = (r["irradiance"].mean(axis=-1) for r in refs)
+    r1, r2 = (r["irradiance"].mean(axis=-1) for r in renders)
     # interior of the lit area: the rectification's bilinear lookup blurs the cone's edge
     lit = a > 0.3 * a.max()
     noise_ref = np.std((r1 - r2)[lit] / a[lit]) / math.sqrt(2)
@@ -283,8 +284,12 @@ def test_reference_render_matches_photon_pass(setup):
 def test_measured_cone_size():
     rig = _rig()
     d = rig["setup"]["distance_mm"]
-    assert refs.measured_cone_size_mm(rig, d) == pytest.approx(rig["setup"]["width_mm"])
+    assert reference_renders.measured_cone_size_mm(rig, d) == pytest.approx(
+        rig["setup"]["width_mm"]
+    )
     grid = bases.make_grid("bellq", 30.0, (5, 5))
     u = grid.u.centres[-1] + grid.u.acquisition_width / 2
-    assert refs.measured_cone_size_mm(rig, 0.0) == pytest.approx(2 * u)
-    assert refs.measured_cone_size_mm(rig, 3 * d) == pytest.approx(3 * 1200 + 2 * 2 * u)
+    assert reference_renders.measured_cone_size_mm(rig, 0.0) == pytest.approx(2 * u)
+    assert reference_renders.measured_cone_size_mm(rig, 3 * d) == pytest.approx(
+        3 * 1200 + 2 * 2 * u
+    )

@@ -109,3 +109,167 @@ def test_flashlight_near_field_beats_the_far_field_up_close(tmp_root):
     gap = [r["far_field_rel_rms"] - r["near_field_rel_rms"] for r in v["planes"]]
     assert gap[0] > gap[-1]
     assert v["photon_test"]["passed"]
+
+
+# =============================================================================================
+# Light-source scenes (thesis ch. 6): claims against closed forms and the thesis' orderings.
+#
+# Every bound was measured at test size (M 64², 1 M photons, 48² validation planes with 2 M
+# truth photons) over three seeds (the scene's own seed, +1000, +2000); the measured range is
+# written beside each bound. The near-field error at this size is a noise floor of ≈ 4-8 %
+# (the photon noise of the model and of the truth), so orderings are asserted only where the
+# thesis shows them and the measured gap is many times that noise.
+# =============================================================================================
+
+
+def _light(name: str, tmp_root) -> dict:
+    return _run_scene(ROOT / "scenes" / f"light_{name}.toml", tmp_root)
+
+
+def _planes(summary: dict) -> dict[float, dict]:
+    return {r["distance_mm"]: r for r in summary["validation"]["planes"]}
+
+
+def _plane_images(summary: dict, distance_mm: float) -> dict:
+    """truth / near / far irradiance (channel mean) on a validation plane, and radii (mm)."""
+    import numpy as np
+
+    tag = f"{int(round(distance_mm))}mm"
+    d = np.load(Path(summary["model"]) / "validation" / f"plane_{tag}.npz")
+    x = d["x_mm"]
+    out = {k: d[k].mean(axis=-1) for k in ("truth", "near", "far")}
+    out["r_mm"] = np.hypot(x[:, None], x[None, :])
+    return out
+
+
+def _centre_to_ring(e, r_mm) -> float:
+    """Mean irradiance within 60 mm of the axis over the brightest 40 mm annulus out to 400 mm."""
+    rings = [e[(r_mm >= a) & (r_mm < a + 40)].mean() for a in range(60, 400, 20)]
+    return float(e[r_mm < 60].mean() / max(rings))
+
+
+def _contrast(e, r_mm) -> float:
+    """Coefficient of variation (std/mean) of the irradiance within 400 mm of the axis."""
+    lit = e[r_mm < 400]
+    return float(lit.std() / lit.mean())
+
+
+def _far_field_falls_and_near_field_stays_flat(summary: dict, flat: float) -> None:
+    rows = summary["validation"]["planes"]  # sorted by distance
+    far = [r["far_field_rel_rms"] for r in rows]
+    near = [r["near_field_rel_rms"] for r in rows]
+    assert all(a > b for a, b in zip(far, far[1:], strict=False)), far
+    assert max(near) / min(near) < flat, near
+
+
+def test_light_disk_power_matches_the_closed_form(tmp_root):
+    """Eq. 6.9: the reconstruction's total power equals the power the filters pass, which for
+    the Lambertian disk is the closed-form measurement ``Σ_mn ∫_M Ê_mn`` (synthetic.measure)."""
+    import math
+
+    from engine.rigs.light_source import stages, synthetic
+    from engine.units import MM2_TO_M2
+
+    summary = _light("known_answer_disk", tmp_root)
+    rig = resize(load_rig(ROOT / "scenes" / "light_known_answer_disk.toml"), "test")
+    lum = rig["luminaire"]
+    radius = 10.0  # luminaires.DISK_RADIUS_MM
+    radiance = lum["power_w"] / (math.pi * math.pi * radius**2 * MM2_TO_M2)  # P = π L π r²
+    disk = synthetic.LambertianDisk(radius, lum["distance_mm"], radiance)
+    plane = stages.make_plane(rig)
+    expected = float(disk.measure(stages.make_grid(rig), plane).sum() * plane.pixel_area_m2)
+    got = sum(summary["validation"]["total_power_w"]) / 3
+    # Closed form 0.43934 W. The photon pass alone gives -0.16 … +0.14 % (σ ≈ 0.13 % at 1 M
+    # photons, three seeds); what the lab records (Setup B camera, HDR, rectification) loses
+    # a steady 0.67 % more (measured: -0.54, -0.72, -0.63 % in all). Bound: that loss ± 4σ.
+    assert -0.0067 - 0.0055 < got / expected - 1 < -0.0067 + 0.0055, (got, expected)
+
+
+def test_light_flashlight_far_field_converges_and_near_field_stays_flat(tmp_root):
+    """The five-times rule (ch. 6 introduction, [Ashdown95]): the far field's error falls with
+    distance, the near field is right at every distance (§6.3.2: exact for the span)."""
+    for name in ("flashlight_bellq20", "flashlight_bellq30"):
+        summary = _light(name, tmp_root)
+        # far 0.32 → 0.05 from 250 mm to 3 m, monotone in every seed; near 3.7-4.6 %, max/min
+        # 1.18-1.25 over the planes (noise floor)
+        _far_field_falls_and_near_field_stays_flat(summary, flat=1.6)
+        rows = _planes(summary)
+        # at 250 mm (10 diameters, but the bulb sits off the focus): near 4.0-4.2 %, far
+        # 31-32 %: ratio 0.13
+        assert rows[250.0]["near_field_rel_rms"] < 0.25 * rows[250.0]["far_field_rel_rms"]
+
+
+def test_light_flashlight_both_filter_widths_show_the_dark_centre(tmp_root):
+    """Fig. 6.16: the 30 mm and the 20 mm filter both reproduce the flashlight's dark centre
+    inside the bright ring ("represented very well in both reconstructions"); the thesis shows
+    no ordering between them, and at 0.75 m neither does the simulation."""
+    ratios = {}
+    for name in ("flashlight_bellq20", "flashlight_bellq30"):
+        img = _plane_images(_light(name, tmp_root), 750.0)
+        truth, near, far = (_centre_to_ring(img[k], img["r_mm"]) for k in ("truth", "near", "far"))
+        # truth 0.430-0.434, near 0.468-0.475 (+0.035 … +0.043), far 0.635-0.641 (+0.20)
+        assert abs(near - truth) < 0.08, (name, near, truth)
+        assert far - truth > 0.12, (name, far, truth)
+        ratios[name] = near
+        err = _planes(_light(name, tmp_root))[750.0]["near_field_rel_rms"]
+        assert err < 0.07  # 3.7-4.1 % in both
+    # measured |difference| ≤ 0.007
+    assert abs(ratios["flashlight_bellq20"] - ratios["flashlight_bellq30"]) < 0.03
+
+
+def test_light_setup_a_captures_only_a_small_part_of_the_light_field(tmp_root):
+    """§6.7.1, Setup A: "we were only able to capture a small part of the light field" (the
+    central dark region); Setup B "can generally capture a much larger portion" (§6.8: it
+    covers a larger field of view). Same flashlight, same 1 W."""
+    a = _light("flashlight_setup_a", tmp_root)
+    b = _light("flashlight_bellq30", tmp_root)
+    p_a = sum(a["validation"]["total_power_w"]) / 3
+    p_b = sum(b["validation"]["total_power_w"]) / 3
+    assert p_a < 0.15 * p_b, (p_a, p_b)  # measured 0.0329-0.0331 W against 0.5754-0.5755 W
+    assert not any(r["completely_measured"] for r in a["validation"]["planes"])
+    assert all(r["completely_measured"] for r in b["validation"]["planes"])
+    # what A misses shows on the plane: 81 % error at 0.75 m against Setup B's 3.7-3.9 %
+    assert _planes(a)[750.0]["near_field_rel_rms"] > 5 * _planes(b)[750.0]["near_field_rel_rms"]
+
+
+def test_light_bike_light_needs_the_near_field_at_five_diameters(tmp_root):
+    """§6.7.1: the bike light's near field is "quite extended and inhomogeneous" (5 × 2.5 cm);
+    at 250 mm from its front (five diameters) the far field is still far off."""
+    summary = _light("bike_light", tmp_root)
+    rows = _planes(summary)
+    assert rows[250.0]["luminaire_diameters"] == pytest.approx(5.0, abs=0.1)
+    # near 4.8-5.1 %, far 25.8-25.9 %: ratio 0.19-0.20
+    assert rows[250.0]["near_field_rel_rms"] < 0.4 * rows[250.0]["far_field_rel_rms"]
+    # far 0.26 → 0.044-0.049 monotone; near 4.2-5.8 %, max/min 1.27-1.38
+    _far_field_falls_and_near_field_stays_flat(summary, flat=1.7)
+    assert summary["validation"]["photon_test"]["passed"]
+
+
+def test_light_led_flashlight_is_more_uniform_than_the_flashlight(tmp_root):
+    """§6.7.1: the LED flashlight's cone is "much more uniform, although roughly triangular"
+    than the bulb flashlight's (same housing, other emitter and reflector)."""
+    led = _plane_images(_light("led_flashlight", tmp_root), 750.0)
+    bulb = _plane_images(_light("flashlight_bellq30", tmp_root), 750.0)
+    # std/mean within 400 mm of the axis at 0.75 m: LED truth 0.328-0.330, near 0.324-0.327;
+    # flashlight truth 1.104-1.106, near 1.089-1.090
+    c_led, c_bulb = _contrast(led["near"], led["r_mm"]), _contrast(bulb["near"], bulb["r_mm"])
+    assert c_led < 0.5 * c_bulb, (c_led, c_bulb)
+    assert abs(c_led - _contrast(led["truth"], led["r_mm"])) < 0.03
+    for row in _light("led_flashlight", tmp_root)["validation"]["planes"]:
+        assert row["near_field_rel_rms"] < 0.08, row  # 4.0-4.5 % at every plane
+
+
+def test_light_headlight_peak_and_far_field_convergence(tmp_root):
+    """Fig. 6.19 right: the car headlight (B-spline basis, §6.4.2) has "a strong peak pointing
+    straight ahead and a much dimmer spread-out pattern"; close to its 82 mm face the far field
+    fails (five-times rule) and the near field does not."""
+    summary = _light("headlight", tmp_root)
+    rows = _planes(summary)
+    # 250 mm (3 diameters): near 4.3-4.5 %, far 89 %; 750 mm: far 9.6-9.95 %
+    assert rows[250.0]["near_field_rel_rms"] < 0.1 * rows[250.0]["far_field_rel_rms"]
+    assert rows[250.0]["far_field_rel_rms"] > 5 * rows[750.0]["far_field_rel_rms"]
+    img = _plane_images(summary, 750.0)
+    # centre/brightest ring at 0.75 m: truth 5.33-5.34, near 4.35-4.37 (the 64² M of the test
+    # size blurs the peak), far 6.48-6.52
+    assert _centre_to_ring(img["near"], img["r_mm"]) > 3.0
+    assert _centre_to_ring(img["truth"], img["r_mm"]) > 3.0
