@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 
 from engine.errors import BadInput, Interrupted
-from engine.rigs.light_source import bases, luminaires, synthetic
-from engine.rigs.light_source import reference_renders
+from engine.rigs.light_source import bases, luminaires, reference_renders, synthetic
 from engine.rigs.light_source.photon_pass import photon_pass
 from engine.rigs.light_source.reconstruction import LightField, MeasurementPlane
 from engine.rigs.light_source.schema import LUMINAIRE_PRESETS, SCHEMA

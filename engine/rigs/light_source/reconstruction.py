@@ -1,44 +1,11 @@
 """Reconstruction of the light field from filtered irradiance images (thesis §6.3, eq. 6.3-6.7).
 
-Frame and units
----------------
-The light-field frame has the sampling plane S at z = 0 (coordinates ``(u, v)``) and the
-measurement plane M at z = ``d`` (coordinates ``(s, t)``); light travels towards +z. A ray is the
-pair of points ``(u, v, 0)`` and ``(s, t, d)``; ``R² = (s − u)² + (t − v)² + d²`` and
-``cos θ = d/R``, so the geometric term of eq. 6.3 is ``g = cos²θ/R² = d²/R⁴``. Lengths are in
-mm, images in W/m², radiance in W/(m²·sr).
-
-Images
-------
-``images[m, n, i, j]`` is ``D_mn`` at pixel ``(i, j)`` of M (``i`` along s, ``j`` along t): the
-irradiance measured through the *dimensionless* dual filter ``h_u h_v Φ'_mn`` (bellq: the
-combined ± exposures; bspline: the measured images combined with the inverse Gram matrices, see
-:meth:`bases.FilterGrid.apply_dual`). The thesis' ``E_mn`` (eq. 6.3) is ``D_mn/(h_u h_v)``. An
-optional trailing channel axis (e.g. RGB) rides along in every function.
-
-Filter on M (§6.2, §6.3.3: "a bilinear or even a box filter can be used"). The pixels are box
-averages. ``interp="box"`` reconstructs ``D_mn(s, t)`` constant on each pixel (the exact
-biorthogonal pair box/box); ``interp="bilinear"`` (default) interpolates linearly between pixel
-centres, with zero beyond the outermost centres' half pixel (``hat = box ∗ box/p``: total power
-unchanged, an O(p²) smoothing since the box averages are not deconvolved). The box's
-piecewise-constant steps cost first-order errors (``|∇E|·p/2``) once rays are sheared against the
-pixel grid; measured on a Lambertian disk with 12 mm pixels at 3 m: 0.9 % (box) against 0.1 %.
-
-Reconstruction
---------------
-exact (eq. 6.6)            ``L̃(u,v,s,t) = Σ_mn Φ_mn(u,v) D_mn(s,t) / (h_u h_v g(u,v,s,t))``
-shift-invariant (eq. 6.7)  ``L̃(u,v,s,t) = Σ_mn Φ_mn(u,v) D'_mn(s,t) / (h_u h_v)`` with
-                           ``D'_mn = D_mn / g(u_m, v_n, s, t)`` (geometric term at the filter
-                           centre; ``E'_mn`` of §6.3.3 is ``D'_mn/(h_u h_v)``).
-
-Irradiance on a plane z = const (exact model) needs no quadrature: the geometric terms cancel up
-to ``(d/z)²`` and the integral over S is a product of exact 1D kernels,
-``E(x, y) = (d/z)² Σ_mn K^u_m D_mn (K^v_n)ᵀ`` with
-``K^u_m[i, k] = (1/h_u) ∫ Φ_m(u) B_k(a·x_i + (1 − a)·u) du``, ``a = d/z``, ``B_k`` the box or hat
-of pixel k (:func:`axis_kernel`, closed form through the antiderivatives of ``Φ``). Cost: two
-dense matrix products, ``O(n_x·n_u·n_s·n_v·n_t)``: the car headlight (13 × 9 views padded to
-19 × 15, 300² pixels) onto a 300² grid takes 0.3 s (0.75 m) to 0.6 s (3 m) on one core
-(``benchmarks/bench_light_sampler.py``).
+:class:`MeasurementPlane` is M, :class:`LightField` the reconstruction ``L̃`` from the images
+``D_mn`` (exact, eq. 6.6, or shift-invariant, eq. 6.7) with its radiance along rays, its power
+(eq. 6.9) and its irradiance on planes through exact 1D kernels (:func:`axis_kernel`);
+:func:`geometric_relative_error` is fig. 6.3's ``E_r``. Frame, units, the filter on M
+(``interp="box"``/``"bilinear"``) and the measured accuracy: ``docs/light-source-math.md``
+sections 1 and 4-6.
 """
 
 from __future__ import annotations

@@ -1,49 +1,9 @@
 """Importance sampling of photons from the reconstructed light field (thesis §6.6.1, eq. 6.9-6.10).
 
-The photon density of eq. 6.10, ``p ∝ L̃ cos²θ/R²``, is for the exact reconstruction (eq. 6.6)
-free of the geometric term: ``L̃ g = Σ_mn Φ_mn(u, v) D_mn(s, t)/(h_u h_v)`` — a sum of separable,
-non-negative basis functions times constants (``D_mn`` is constant on each pixel of M). Two
-table layouts, both with Walker/Vose alias tables (built in O(K) vectorised passes, sampled in
-O(1) whatever the resolution):
-
-``"filter"`` (default)  one entry per (filter ``mn``, pixel ``k``), weight ``|D_mn[k]|·A_pix``.
-    A sample picks an entry, then ``(u, v)`` exactly from ``Φ_mn`` (both profiles are
-    convolutions of three boxes: ``φ_bellq = □₁ * □½ * □½``, ``φ_b-spline = □₁ * □₁ * □₁``, so
-    a sum of three scaled uniforms per axis, no rejection) and ``(s, t)`` from the pixel's
-    reconstruction filter on M (bilinear: the hat, centre plus a sum of two uniforms − 1;
-    box: uniform in the pixel). This is the thesis' table over 4D cells (fig. 6.12: one pixel
-    × 1/4 resp. 1/9 of a filter) with every cell split into its 4 (9) overlapping terms and
-    the pieces of one term merged: every photon carries the same ``|power|``; only its sign
-    varies.
-``"cell"``  the cell table literally: entries (cell of S of side ``h``, pixel), weight
-    ``A_pix Σ_q c_q |D_q[k]|`` over the 4 (9) overlapping filters (``c_q`` = their integrals
-    over the cell); ``(u, v, s, t)`` uniform in the cell ("uniform jitter"), photon power
-    ``P_tot/n · (Σ_q Φ_q(u, v) D_q[k]) / (Σ_q c_q |D_q[k]|)``. Unbiased, but the power varies
-    from photon to photon (≤ the ratio of the largest to the mean coefficient of the cell).
-
-Negative values (the dual filter makes ``D_mn`` negative where the light field has edges):
-
-``"signed"`` (default)  negative terms are sampled with their magnitude and emitted with
-    negative power: unbiased for the reconstructed ``L̃`` (tests: χ² of splatted photons against
-    :meth:`reconstruction.LightField.irradiance_parallel`). A photon tracer must accept negative
-    weights (Mitsuba's spectra may be negative; a photon map sums them as they come).
-``"clamp"``  all photons non-negative, ``discarded_fraction`` reports the removed energy
-    (negative / positive part) and the total power rises by that fraction unless
-    ``renormalise=True``.
-    ``"filter"``: ``D_mn[k] ← max(D_mn[k], 0)`` (clamping ``L̃`` at the nodes of the basis; since
-    ``Φ ≥ 0`` the density stays ≥ 0). Acceptable for bellq (10 % of the weight discarded for a
-    Lambertian disk, +11 % power, irradiance off by up to 15 %); useless for bspline, whose
-    coefficients are those of an orthogonal projection and ring (44 % discarded, +79 %).
-    ``"cell"``: pointwise ``max(L̃, 0)``: the cell is drawn as for signed, the photon's power is
-    clamped at 0 (photons in negative regions are returned with zero power, so ``n`` is exact);
-    the discarded fraction and the clamped power are estimated from a pilot run of 2²⁰
-    photons (seed 0). This removes only the truly negative radiance. Measured biases:
-    ``docs/light-source-math.md``.
-
-Frame: positions on S (z = 0) in mm, unit directions towards +z, power in W (per channel when
-the images have a channel axis); ``to_world`` (4 × 4) places the luminaire in a scene.
-Speed (``benchmarks/bench_light_sampler.py``, one core): "filter" 11-12 M photons/s, "cell"
-2-4 M photons/s, independent of the table size (5.7 M to 25.6 M entries measured).
+Walker/Vose alias tables over (filter, pixel) entries (``strategy="filter"``) or the thesis'
+4D cells of fig. 6.12 (``"cell"``), signed or clamped negative lobes, O(1) per photon:
+:func:`build_photon_table` → :meth:`PhotonTable.emit_photons`. The strategies, the biases of
+clamping and the measured speed: ``docs/light-source-math.md`` section 7.
 """
 
 from __future__ import annotations
