@@ -1,6 +1,6 @@
 """What every simulator of a rig needs around Mitsuba: the module pair, progress, cancel.
 
-Simulators (``engine/rigs/*/scanner.py``, ``tracer.py`` ...) take two optional callables
+Simulators (``engine/rigs/*/scanner.py``, ``photon_pass.py`` ...) take two optional callables
 instead of a :class:`~engine.progress.Progress`, so they can run from tests, benchmarks and
 Dask workers alike:
 

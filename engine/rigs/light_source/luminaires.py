@@ -16,7 +16,8 @@ channel. A point has intensity ``I`` (W/sr) inside a cone of half angle ``cone_d
 profile); its power is ``2π·I·(1 + (sin a − sin c)/(c − a))`` with ``c`` the cone and
 ``a = c − blend`` (``2π·I·(1 − cos c)`` without blend, ``4π·I`` for ``cone_deg = 180``).
 
-Pure numpy (no Mitsuba): the tracer (:mod:`tracer`) turns a description into a scene.
+Pure numpy (no Mitsuba): the photon pass (:mod:`photon_pass`) and the reference renders
+(:mod:`reference_renders`) turn a description into a scene.
 """
 
 from __future__ import annotations
