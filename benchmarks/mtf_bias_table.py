@@ -70,11 +70,35 @@ def _nyq(sigma: float) -> float:
     return float(analytic_mtf(0.5 / SPACING, sigma))
 
 
+BANDS = ((0.05, 0.25), (0.25, 0.5), (0.5, 0.75), (0.75, 1.0))  # cycles per sample
+
+
+def bands_table() -> None:
+    """Median MTF / truth per frequency band, noise-free point sampling: the direction of each
+    estimator's bias (tests/test_mtf_known_answer.py)."""
+    print("| σ mm | slant ° | estimator | " + " | ".join(f"{a}-{b}" for a, b in BANDS) + " |")
+    print("|---:|---:|---|" + "---:|" * len(BANDS))
+    for sigma in (0.05, 0.068, 0.1):
+        for slant in (3.0, 4.1, 5.0, 6.5, 7.0):
+            pts = roof_scan(rows=400, cols=300, spacing_mm=SPACING, slant_deg=slant,
+                            psf_sigma_mm=sigma)  # fmt: skip
+            for est in ("thesis", "lsf"):
+                r = analyse_scan(pts, estimator=est)
+                ratio = r.mtf / analytic_mtf(r.frequency_cyc_per_mm, sigma)
+                f = r.frequency_cyc_per_sample
+                cells = [np.median(ratio[(f > a) & (f < b)]) for a, b in BANDS]
+                print(f"| {sigma} | {slant} | {est} | " + " | ".join(f"{c:.3f}" for c in cells))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases and seeds")
     ap.add_argument("--seeds", type=int, default=9, help="noisy scans per case (default 9)")
+    ap.add_argument("--bands", action="store_true", help="only the MTF/truth ratio per band")
     args = ap.parse_args(argv)
+    if args.bands:
+        bands_table()
+        return 0
     t0 = time.perf_counter()
     sigmas = (0.068, 0.1, 0.132) if args.quick else (0.068, 0.085, 0.1, 0.115, 0.132)
     slants = (3.0, 5.0, 7.0) if args.quick else (3.0, 4.1, 5.0, 6.5, 7.0)

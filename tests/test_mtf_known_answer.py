@@ -123,8 +123,10 @@ def test_lsf_noise_free(sigma, slant, area):
     assert res.edge_direction == orientation
     assert res.slant_deg == pytest.approx(slant, abs=1e-6)
     assert res.edge_angle_deg == pytest.approx(90.0, abs=1e-6)
-    assert res.sample_spacing_mm == pytest.approx(SPACING, rel=1e-9)
-    assert res.nyquist_cyc_per_mm == pytest.approx(0.5 / SPACING, rel=1e-9)
+    # the step across the edge of an orthographic grid: spacing · cos(slant)
+    step = SPACING * math.cos(math.radians(slant))
+    assert res.sample_spacing_mm == pytest.approx(step, rel=1e-9)
+    assert res.nyquist_cyc_per_mm == pytest.approx(0.5 / step, rel=1e-9)
     e50, mean_abs = _errors(res, sigma, area, slant)
     # measured over σ 0.06-0.132, slant 3-7°, point/area: |MTF50 error| <= 0.16 %,
     # mean |ΔMTF| up to Nyquist <= 0.0004
@@ -181,21 +183,33 @@ def test_noise_floor_tracks_noise():
 # the thesis estimator and its measured bias
 
 
-def test_thesis_estimator_bias_as_measured():
-    # the colleague's case: σ = 0.06 mm, 0.17 mm spacing, 6.5° slant, noise-free; a plain ratio
-    # of binned spectra gave -7.6 %, this implementation -8.1 % (its own measurement)
-    pts = _scan(0.06, 6.5)
+def _ratio_in_band(res, sigma, lo, hi):
+    truth = analytic_mtf(res.frequency_cyc_per_mm, sigma)
+    f = res.frequency_cyc_per_sample
+    return float(np.median((res.mtf / truth)[(f > lo) & (f < hi)]))
+
+
+@pytest.mark.parametrize("sigma", (0.05, 0.068))
+@pytest.mark.parametrize("slant", (3.0, 5.0, 6.5))
+def test_thesis_estimator_overestimates_where_the_mtf_is_small(sigma, slant):
+    """The ratio of binned spectra (§4.2.3) divides the scan's coefficients, which carry an
+    additive floor (the phase pattern's lines and the binned scan's aliases), by the perfect
+    profile's: the bias is an excess that grows as the true MTF falls, i.e. with frequency. The
+    lsf estimator has no such floor (exact normalisation) and stays on the truth."""
+    pts = _scan(sigma, slant)
     th = analyse_scan(pts, estimator="thesis")
     ls = analyse_scan(pts)
-    f50, _ = _truth(0.06, False, 6.5)
-    e_th = 100 * (th.mtf50_cyc_per_mm / f50 - 1)
-    e_ls = 100 * (ls.mtf50_cyc_per_mm / f50 - 1)
-    assert -10.0 < e_th < -5.0
-    assert abs(e_ls) < 0.5  # measured +0.15 %
-    # at 4.1° the thesis estimator happens to be nearly right (measured -0.9 %)
-    th41 = analyse_scan(_scan(0.06, 4.1), estimator="thesis")
-    f50b, _ = _truth(0.06, False, 4.1)
-    assert abs(100 * (th41.mtf50_cyc_per_mm / f50b - 1)) < 2.5
+    low, mid, high = ((0.05, 0.25), (0.25, 0.5), (0.5, 0.75))
+    th_r = [_ratio_in_band(th, sigma, *band) for band in (low, mid, high)]
+    ls_r = [_ratio_in_band(ls, sigma, *band) for band in (low, mid, high)]
+    # Measured (.venv/bin/python benchmarks/mtf_bias_table.py --bands: median MTF/truth per band, σ 0.05-0.1 mm,
+    # slant 3-7°): thesis 1.000-1.002, 1.001-1.010, 1.009-1.111; lsf 1.000, 1.000, 0.995-1.005.
+    assert th_r[2] > th_r[1] > 0.999 and th_r[2] > 1.02
+    assert max(abs(r - 1.0) for r in ls_r) < 0.005
+    # so the thesis' MTF50 sits at or above the truth here, the lsf's on it (measured <= 0.03 %)
+    f50, _ = _truth(sigma, False, slant)
+    assert th.mtf50_cyc_per_mm > f50 * (1 - 0.005)
+    assert abs(ls.mtf50_cyc_per_mm / f50 - 1.0) < 0.005
 
 
 @pytest.mark.parametrize("sigma", (0.068, 0.132))
@@ -403,3 +417,110 @@ def test_plots_write_png(tmp_path):
         data = (tmp_path / f"{name}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
     assert not list(tmp_path.glob("*.tmp"))
+
+
+# ---------------------------------------------------------------------------------------------
+# the sample spacing across the edge (Δ, which sets the Nyquist frequency and the bins)
+
+
+@pytest.mark.parametrize("slant", (2.0, 5.0, 8.5))
+@pytest.mark.parametrize("orientation", ("vertical", "horizontal"))
+@pytest.mark.parametrize("shift", (0.0, 0.25))
+def test_sample_spacing_is_the_step_across_the_edge(slant, orientation, shift):
+    """A slanted orthographic grid of step Δ: neighbours along a scan line are Δ·cos(slant)
+    apart across the edge. ``shift`` moves every point along the edge by ``shift`` times its
+    depth below the ridge, as a triangulation scanner's tilted laser plane does (points stay on
+    their faces, the planes contain the edge): the step across the edge must not change."""
+    step = 0.2
+    pts = roof_scan(
+        rows=220 if orientation == "vertical" else 160,
+        cols=160 if orientation == "vertical" else 220,
+        spacing_mm=step,
+        slant_deg=slant,
+        orientation=orientation,
+        psf_sigma_mm=0.08,
+        noise_mm=0.002,
+        seed=4,
+    )
+    t = math.radians(slant)
+    # the edge direction of roof_scan: (sin t, cos t) for vertical, (cos t, sin t) horizontal
+    d = np.array([math.sin(t), math.cos(t), 0.0] if orientation == "vertical" else
+                 [math.cos(t), math.sin(t), 0.0])  # fmt: skip
+    depth = -600.0 - pts[..., 2]
+    pts = pts + shift * depth[..., None] * d
+    res = analyse_scan(pts)
+    assert res.edge_direction == orientation
+    truth = step * math.cos(t)
+    # measured: relative error below 2e-5 at 0.002 mm noise for all 12 cases (the faces' noise
+    # moves neighbours across the edge by ~noise·sin(45°)/Δ, averaged over ~15 k pairs)
+    assert res.sample_spacing_mm == pytest.approx(truth, rel=2e-4)
+    # the old rule (only the bisector component removed) fails this: it kept the shift along
+    # the edge, Δ·sin(slant) plus the laser-plane-like shift (measured +0.06 % at 2°, 0 shift)
+    axis = 1 if orientation == "vertical" else 0
+    v = np.diff(pts, axis=axis).reshape(-1, 3)
+    v = v[np.isfinite(v).all(axis=1) & (np.abs(v @ res.bisector_vector) < 0.5)]
+    old = float(np.mean(np.sqrt((v * v).sum(axis=1) - (v @ res.bisector_vector) ** 2)))
+    assert old > truth * (1.0 + 5e-4)
+
+
+def test_first_crossing_rule():
+    from engine.rigs.slanted_edge.curves import first_crossing
+
+    f = np.array([1.0, 2.0, 3.0, 4.0])
+    # plain: linear interpolation between the samples around the level
+    assert first_crossing(f, np.array([0.9, 0.7, 0.3, 0.1]), 0.5) == pytest.approx(2.5)
+    # the first downward crossing counts, not a later one after a rise (noise)
+    assert first_crossing(f, np.array([0.9, 0.4, 0.6, 0.2]), 0.5) == pytest.approx(1.8)
+    # never below the level: None
+    assert first_crossing(f, np.array([0.9, 0.8, 0.7, 0.6]), 0.5) is None
+    # starts below: the MTF is 1 at f = 0, so it crossed between 0 and the first sample
+    assert first_crossing(f, np.array([0.25, 0.2, 0.1, 0.0]), 0.5) == pytest.approx(2.0 / 3.0)
+    # ... unless told the curve has no known value at 0: then a later downward crossing
+    m = np.array([0.4, 0.7, 0.3, 0.1])
+    assert first_crossing(f, m, 0.5, at_zero=None) == pytest.approx(2.5)
+    assert first_crossing(f, np.array([0.4, 0.3, 0.2, 0.1]), 0.5, at_zero=None) is None
+    # a curve given at f = 0 below the level crossed it there; NaN samples are skipped
+    assert first_crossing(np.array([0.0, 1.0]), np.array([0.3, 0.2]), 0.5) == 0.0
+    assert first_crossing(f, np.array([0.9, np.nan, 0.3, 0.1]), 0.5) == pytest.approx(1 + 0.8 / 0.6)
+    # exactly at the level is not below it
+    assert first_crossing(f, np.array([0.9, 0.5, 0.5, 0.1]), 0.5) == pytest.approx(3.0)
+
+
+def test_measured_and_true_mtf50_follow_one_rule():
+    from engine.rigs.slanted_edge import curves, mtf, stages
+
+    assert stages.first_crossing is curves.first_crossing is mtf.first_crossing
+    # a truth below 0.5 from its first sample (σ large for the grid) still has an MTF50
+    f = np.linspace(0.1, 2.0, 20)
+    truth = analytic_mtf(f, 2.0)
+    assert truth[0] < 0.5
+    got = curves.first_crossing(f, truth, 0.5)
+    assert 0.0 < got < f[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# the estimator registry
+
+
+def test_estimator_registry_is_the_front_door(monkeypatch):
+    from engine.rigs.slanted_edge import estimators
+    from engine.rigs.slanted_edge.schema import SCHEMA
+
+    assert SCHEMA["analysis"]["estimator"].choices == tuple(estimators.ESTIMATORS)
+    assert set(estimators.ESTIMATORS) == {"lsf", "thesis"}
+    pts = _scan(0.1, 5.0, noise=0.005)
+    for name in estimators.ESTIMATORS:
+        res = analyse_scan(pts, estimator=name)
+        assert res.estimator == name
+
+    # a method added to the mapping is usable at once, and its MTF is what analyse_scan reports
+    def half(profile, spectra):
+        est = estimators.lsf_estimator(profile, spectra)
+        est.mtf = 0.5 * est.mtf
+        return est
+
+    monkeypatch.setitem(estimators.ESTIMATORS, "half_lsf", half)
+    got = analyse_scan(pts, estimator="half_lsf")
+    np.testing.assert_allclose(got.mtf, 0.5 * analyse_scan(pts).mtf)
+    with pytest.raises(BadInput, match="half_lsf"):
+        analyse_scan(pts, estimator="nope")

@@ -48,8 +48,7 @@ def sample_spacing(pts: np.ndarray, planes: FacePlanes) -> float:
             "points: fewer than 10 pairs of neighbouring points on the faces; cannot measure "
             "the sample spacing"
         )
-    vh = v @ planes.frame.e_h
-    return float(np.mean(np.sqrt(np.maximum((v * v).sum(axis=1) - vh * vh, 0.0))))
+    return float(np.mean(np.abs(v @ planes.frame.e_a)))
 
 
 def profile_points(planes: FacePlanes, spacing0: float) -> tuple[np.ndarray, list[str]]:

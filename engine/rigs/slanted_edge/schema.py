@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from ...rigfile import Field
+from .estimators import ESTIMATORS as _ESTIMATOR_METHODS
 
-ESTIMATORS = ("lsf", "thesis")
+ESTIMATORS = tuple(_ESTIMATOR_METHODS)  # the analysis' registry decides the choices
 PEAK_ESTIMATORS = ("center_of_mass", "gaussian", "parabolic")
 SERIES_TYPES = ("single", "repeatability", "sweep")
 # Parameters a "sweep" series may vary, as "table.key" (or scanner_preset, which swaps presets).

@@ -13,6 +13,7 @@ import numpy as np
 from ...atomic import write_json
 from ...errors import BadInput
 from ...model import load_model, write_model
+from .curves import first_crossing
 from .schema import SCANNER_PRESETS, SCHEMA
 
 # Frequencies (cycles per scanner sample) on which series curves are averaged: up to twice the
@@ -391,6 +392,9 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
 def truth_transfer(rig: dict, f_cyc_per_mm: np.ndarray, spacing_mm: float) -> np.ndarray | None:
     """The exact MTF of a known-answer scan, or None where no closed form exists.
 
+    ``spacing_mm`` is the grid's spacing (``scanner.spacing_mm``), not the analysis' step
+    across the edge (which is ``spacing · cos(slant)``).
+
     Gaussian PSF: exp(-2 pi^2 sigma^2 f^2). Grid smoothing ``p += w (mean4 - p)`` applied to a
     profile that depends only on u = x cos(t) - y sin(t) is the linear filter
     H = 1 - w (1 - (cos(2 pi f d cos t) + cos(2 pi f d sin t)) / 2) per step, d the spacing.
@@ -427,14 +431,6 @@ def _truth_sigma(rig: dict, rec: dict) -> float | None:
     return frig["known_answer"]["psf_sigma_mm"]
 
 
-def _crossing(f: np.ndarray, m: np.ndarray, level: float) -> float | None:
-    below = np.nonzero(m < level)[0]
-    if len(below) == 0 or below[0] == 0:
-        return None
-    i = below[0]
-    return float(f[i - 1] + (level - m[i - 1]) * (f[i] - f[i - 1]) / (m[i] - m[i - 1]))
-
-
 def validate(capture, model_dir: Path, progress) -> dict:
     """Geometry against the true target for every scan; the MTF against its closed form."""
     from .target import Pose, edge_line, face_normals
@@ -466,11 +462,11 @@ def validate(capture, model_dir: Path, progress) -> dict:
             "plane_fit_rms_mm": res["plane_fit_rms_mm"],
         }
         f = np.asarray(res["frequency_cyc_per_mm"], float)
-        truth = truth_transfer(frig, f, res["sample_spacing_mm"])
+        truth = truth_transfer(frig, f, frig["scanner"]["spacing_mm"])
         if truth is not None:
             m = np.asarray(res["mtf"], float)
             upto = f <= res["nyquist_cyc_per_mm"] * (1 + 1e-9)
-            t50 = _crossing(f, truth, 0.5)
+            t50 = first_crossing(f, truth, 0.5)
             v["truth"] = "analytic"
             v["mtf_mean_abs_error_to_nyquist"] = float(np.mean(np.abs(m[upto] - truth[upto])))
             v["mtf50_true_cyc_per_mm"] = t50
