@@ -50,6 +50,7 @@ def small_rig(mode: str = "physical", orientation: str = "vertical", **keys) -> 
         grid_rows=100,
         grid_cols=100,
         laser_sigma_mm=0.12,  # the width these tests' tolerances were measured with
+        lens_psf="none",  # ... and without a lens (the lens tests below turn it on)
     )
     rig["target"].update(face_width_mm=8.0, edge_length_mm=16.0, orientation=orientation)
     for key, value in keys.items():
@@ -590,3 +591,133 @@ def test_smoothing_keeps_holes_and_planes_and_shrinks_noise():
         pp.apply_postprocess(noisy, post), pp.smooth(pp.noise_filter(noisy), 2, 0.3)
     )
     np.testing.assert_array_equal(pp.apply_postprocess(noisy, {}), noisy)
+
+
+# ---------------------------------------------------------------------------------------------
+# Optics: the lens PSF and the static laser speckle (engine/rigs/slanted_edge/optics.py)
+
+
+def test_bessel_j1_matches_scipy():
+    from scipy.special import j1
+
+    from engine.rigs.slanted_edge.optics import bessel_j1
+
+    x = np.linspace(0.0, 50.0, 2001)
+    # measured 5e-16
+    assert np.max(np.abs(bessel_j1(x) - j1(x))) < 1e-13
+
+
+@pytest.mark.parametrize("psf, keys", [("airy", {"f_number": 8.0}), ("airy", {"f_number": 4.0}),
+                                       ("gaussian", {"sigma_um": 3.0})])  # fmt: skip
+def test_lens_psf_has_its_closed_form_mtf(psf, keys):
+    """The PSF's own MTF: the spatial PSF (Airy [2 J1(v)/v]² or Gaussian) sampled finely and
+    Fourier transformed, against (2/π)(acos ν − ν√(1 − ν²)) or exp(−2π²σ²f²)."""
+    from engine.rigs.slanted_edge.optics import airy_psf, lens_mtf
+
+    step_um, n = 0.5, 1024
+    t = (np.arange(n) - n // 2) * step_um
+    r = np.hypot(*np.meshgrid(t, t))
+    if psf == "airy":
+        image = airy_psf(r, 690.0, keys["f_number"])
+    else:
+        image = np.exp(-0.5 * (r / keys["sigma_um"]) ** 2)
+    otf = np.abs(np.fft.fft2(np.fft.ifftshift(image)))[0]
+    otf /= otf[0]
+    f = np.fft.fftfreq(n, step_um * 1e-3)
+    sel = (f >= 0) & (f < 300.0)
+    want = lens_mtf(f[sel], psf, wavelength_nm=690.0, **keys)
+    # measured: Airy 0.004 (its 1/r³ tails beyond the 512 µm window), Gaussian 3e-16
+    assert np.max(np.abs(otf[sel] - want)) < 0.01
+
+
+def test_lens_applied_to_an_image_has_the_lens_mtf():
+    """A sine grating across columns through apply_lens keeps its period and loses exactly the
+    lens MTF at that frequency (the OTF is applied on the pixel lattice)."""
+    from engine.rigs.slanted_edge.optics import apply_lens, lens_mtf
+
+    pitch = 7.4
+    cols = np.arange(512)
+    for cyc_per_px in (0.1, 0.25, 0.4):
+        img = np.tile(1.0 + 0.5 * np.cos(2 * math.pi * cyc_per_px * cols), (64, 1))
+        out = apply_lens(img, "airy", pitch, wavelength_nm=690.0, f_number=5.6)
+        mid = out[32, 128:384] - 1.0
+        amp = np.sqrt(2.0 * np.mean(mid**2)) / 0.5
+        want = lens_mtf(cyc_per_px / (pitch * 1e-3), "airy", wavelength_nm=690.0, f_number=5.6)
+        assert amp == pytest.approx(want, abs=0.02)  # measured within 0.005 away from the ends
+    assert apply_lens(img, "none", pitch) is img
+
+
+def test_speckle_statistics_and_grain():
+    """Fully developed speckle before pixel integration: exponential intensity (contrast 1,
+    P(I > 2) = e⁻²), autocorrelation full width at half maximum 1.03 λN (Airy² of the pupil)."""
+    from engine.rigs.slanted_edge.optics import speckle_pattern
+
+    lam, n_f, pitch = 690.0, 8.0, 7.4
+    fine = speckle_pattern((128, 128), pitch, lam, n_f, 1.0, np.random.default_rng(2),
+                           subsamples=8, integrate=False)  # fmt: skip
+    # measured 1.003 and 0.136 (1.05 M samples, ~30 k speckles: about 1 % scatter)
+    assert fine.mean() == pytest.approx(1.0, rel=1e-9)
+    assert fine.std() == pytest.approx(1.0, abs=0.03)
+    assert np.mean(fine > 2.0) == pytest.approx(math.exp(-2.0), abs=0.01)
+    a = fine - fine.mean()
+    ac = np.real(np.fft.ifft2(np.abs(np.fft.fft2(a)) ** 2))[0, :40]
+    ac /= ac[0]
+    i = int(np.argmax(ac < 0.5))
+    half = (i - 1 + (ac[i - 1] - 0.5) / (ac[i - 1] - ac[i])) * pitch / 8
+    # theory: v = 1.616 at half maximum of [2 J1(v)/v]², r = 1.616 λN/π; measured 1.037 λN
+    assert 2 * half / (lam * 1e-3 * n_f) == pytest.approx(2 * 1.616 / math.pi, rel=0.05)
+    # integrated over 7.4 µm pixels the contrast drops, the more the smaller the grain
+    contrasts = [
+        speckle_pattern((200, 200), pitch, lam, f, 1.0, np.random.default_rng(3)).std()
+        for f in (2.8, 5.6, 16.0)
+    ]
+    # measured 0.25, 0.45, 0.86
+    assert contrasts[0] < contrasts[1] < contrasts[2] < 1.0
+    assert 0.15 < contrasts[0] < 0.35
+    # partial contrast mixes linearly
+    half_c = speckle_pattern((200, 200), pitch, lam, 16.0, 0.5, np.random.default_rng(3))
+    assert half_c.std() == pytest.approx(0.5 * contrasts[2], rel=1e-9)
+
+
+def test_speckle_is_static_per_scan_and_seeded(monkeypatch):
+    """One pattern per scan (the same for every sweep position), drawn from the scan's rng: the
+    same (seed, frame) gives the same scan, another seed another pattern."""
+    from engine.rigs.slanted_edge import scanner
+
+    calls = []
+    real = scanner.speckle_pattern
+
+    def spy(*args, **kw):
+        out = real(*args, **kw)
+        calls.append(out)
+        return out
+
+    monkeypatch.setattr(scanner, "speckle_pattern", spy)
+    rig = small_rig("physical", sweep_positions=24, speckle_contrast=0.5)
+    a = scan_physical(rig, None, np.random.default_rng(5))
+    b = scan_physical(rig, None, np.random.default_rng(5))
+    c = scan_physical(rig, None, np.random.default_rng(6))
+    assert len(calls) == 3  # once per scan, not per sweep position
+    assert calls[0].shape == (rig["scanner"]["camera_height_px"], rig["scanner"]["camera_width_px"])
+    np.testing.assert_array_equal(calls[0], calls[1])
+    assert not np.array_equal(calls[0], calls[2])
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c, equal_nan=True)
+
+
+def test_lens_lowers_the_mtf50():
+    """The VI-910 preset's diffraction-limited f/5.6 lens against no lens, vertical edge (set by
+    the camera): the lens must lower MTF50. The preset's laser line (σ 0.25 mm, 1.5 pixels): a
+    line narrower than a pixel locks the peak to pixels, which a lens' blur partly undoes."""
+    from engine.rigs.slanted_edge.mtf import analyse_scan
+    from engine.rigs.slanted_edge.schema import SCANNER_PRESETS
+
+    got = {}
+    for psf in ("none", "airy"):
+        rig = small_rig("physical", sweep_positions=120, laser_sigma_mm=0.25)
+        lens = {k: SCANNER_PRESETS["vi910"][k] for k in ("pixel_pitch_um", "f_number")}
+        rig["scanner"].update(lens_psf=psf, **lens)
+        got[psf] = analyse_scan(scan_physical(rig, None, np.random.default_rng(8)))
+    # measured 3.4 -> 2.1 cycles/mm (160x120 camera, 0.17 mm pixels at 600 mm); the VI-910 at
+    # 0.3 of its field: 4.0 -> 2.35
+    assert got["airy"].mtf50_cyc_per_mm < 0.8 * got["none"].mtf50_cyc_per_mm

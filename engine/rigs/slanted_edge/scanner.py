@@ -29,6 +29,7 @@ import numpy as np
 
 from ...errors import BadInput
 from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
+from .optics import apply_lens, lens_reach_px, speckle_pattern
 from .postprocess import apply_postprocess
 from .target import Pose, target_mesh
 
@@ -487,10 +488,15 @@ def scan_physical(
       target's mesh, plus a margin. No light can reach the other rows, so their pixels hold only
       dark noise, which lies below the detection threshold (6 sigma of read + quantisation
       noise).
+    * Lens (:mod:`.optics`): the rendered image's spectrum times the lens MTF (``lens_psf``:
+      Gaussian of ``lens_sigma_um`` or Airy at ``f_number`` and ``laser_wavelength_nm``, on
+      pixels of ``pixel_pitch_um``).
     * Camera (numpy, per frame): electrons = radiance * k with ``k`` such that a white
       fronto-parallel target at the working distance, lit by the line's peak, gives
-      ``exposure * full_well_e``; multiplicative speckle (gamma distributed, mean 1,
-      std ``speckle_contrast``, independent per pixel and frame); Poisson shot noise; the well
+      ``exposure * full_well_e``; multiplicative static speckle (one fully developed pattern of
+      grain ~ laser_wavelength * f_number per scan, mixed to ``speckle_contrast``, integrated
+      over each pixel; camera and target do not move during a sweep, so the same pattern holds
+      for every position, drawn from ``rng``); Poisson shot noise; the well
       saturates at ``full_well_e``; Gaussian read noise ``read_noise_e``; quantisation to
       ``bit_depth`` bits (full well = the top code), clipped to the code range.
     * Detection: per camera column the sub-pixel stripe row (``scanner.peak_estimator``, see
@@ -532,6 +538,13 @@ def scan_physical(
     exposure = float(sc["exposure"])
     read_noise = float(sc["read_noise_e"])
     speckle = float(sc["speckle_contrast"])
+    lens = {
+        "psf": str(sc["lens_psf"]),
+        "pixel_pitch_um": float(sc["pixel_pitch_um"]),
+        "sigma_um": float(sc["lens_sigma_um"]),
+        "wavelength_nm": float(sc["laser_wavelength_nm"]),
+        "f_number": float(sc["f_number"]),
+    }
     bits = int(sc["bit_depth"])
     sat_code = float(2**bits - 1)
     gain = sat_code / full_well  # DN per electron
@@ -541,6 +554,7 @@ def scan_physical(
         raise BadInput("target: the target reaches behind the scanner (distance_mm too small)")
     thetas = geom.thetas()
     seeds = rng.integers(0, 2**31 - 1, size=n_pos)
+    speckle_seed = int(rng.integers(0, 2**63 - 1))
 
     # Laser window and texture.
     t_y = math.tan(_LASER_WINDOW_SIGMAS * geom.sigma_theta)
@@ -568,7 +582,7 @@ def scan_physical(
     # Stripe width in pixels on a fronto-parallel target, detection window and band of rows.
     sigma_px = float(sc["laser_sigma_mm"]) / geom.pixel_pitch_mm
     half_window = int(max(2, math.ceil(4.0 * sigma_px + 1.5)))
-    margin = half_window + 2
+    margin = half_window + 2 + lens_reach_px(**lens)  # the lens spreads light beyond the band
     rmin, rmax = _plane_row_range(geom, vertices, faces, thetas, half_window_angle)
     lit = np.isfinite(rmin) & (rmax >= 0.0) & (rmin <= height)
     rmin = np.clip(np.where(lit, rmin, 0.0), 0.0, height)
@@ -638,7 +652,16 @@ def scan_physical(
 
     sigma_dark = math.sqrt((read_noise * gain) ** 2 + 1.0 / 12.0)
     dark_thr = max(2.0, _DARK_THRESHOLD_SIGMAS * sigma_dark)
-    shape_k = 1.0 / speckle**2 if speckle > 0.0 else 0.0
+    speckle_img = None
+    if speckle > 0.0:
+        speckle_img = speckle_pattern(
+            (height, width),
+            lens["pixel_pitch_um"],
+            lens["wavelength_nm"],
+            lens["f_number"],
+            speckle,
+            np.random.default_rng(speckle_seed),
+        )
 
     out = np.full((n_pos, width, 3), np.nan)
     cols = np.arange(width)
@@ -655,13 +678,13 @@ def scan_physical(
         params.update()
         img = mi.render(scene, seed=int(seeds[k]), spp=spp)
         radiance = np.asarray(img, dtype=np.float64).reshape(band, width)
+        radiance = apply_lens(radiance, **lens)
         mean_e = np.clip(radiance, 0.0, None) * electrons_per_unit
+        if speckle_img is not None:
+            mean_e *= speckle_img[top : top + band]
         lit_px = mean_e > 0.0
         electrons = np.zeros_like(mean_e)
-        mu = mean_e[lit_px]
-        if speckle > 0.0:
-            mu = mu * rng.gamma(shape_k, 1.0 / shape_k, size=mu.shape)
-        electrons[lit_px] = rng.poisson(mu)
+        electrons[lit_px] = rng.poisson(mean_e[lit_px])
         np.minimum(electrons, full_well, out=electrons)
         if read_noise > 0.0:
             electrons += rng.standard_normal(electrons.shape) * read_noise

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ...rigfile import Field
 from .estimators import ESTIMATORS as _ESTIMATOR_METHODS
+from .optics import LENS_PSFS
 
 ESTIMATORS = tuple(_ESTIMATOR_METHODS)  # the analysis' registry decides the choices
 PEAK_ESTIMATORS = ("center_of_mass", "gaussian", "parabolic")
@@ -15,6 +16,9 @@ SWEEP_PARAMETERS = (
     "target.orientation",
     "scanner.laser_sigma_mm",
     "scanner.sweep_positions",
+    "scanner.lens_psf",
+    "scanner.f_number",
+    "scanner.speckle_contrast",
     "postprocess.smoothing_iterations",
     "postprocess.noise_filter",
     "known_answer.psf_sigma_mm",
@@ -173,6 +177,48 @@ SCHEMA: dict[str, dict[str, Field]] = {
             doc="Std/mean of the multiplicative speckle of the laser.",
         ),
         "bit_depth": Field("int", 10, 1, 16, label="Bit depth"),
+        "pixel_pitch_um": Field(
+            "float",
+            7.4,
+            0.5,
+            100.0,
+            label="Pixel pitch",
+            doc="Size of a camera pixel on the sensor (sets the lens PSF and the speckle grain "
+            "in pixels).",
+        ),
+        "lens_psf": Field(
+            "str",
+            "airy",
+            choices=LENS_PSFS,
+            label="Lens PSF",
+            doc="Blur of the camera lens on the stripe image: none, gaussian (lens_sigma_um) or "
+            "airy (diffraction-limited at f_number and laser_wavelength_nm).",
+        ),
+        "lens_sigma_um": Field(
+            "float",
+            3.0,
+            0.0,
+            1000.0,
+            label="Lens PSF sigma",
+            doc="lens_psf = gaussian: sigma of the PSF on the sensor.",
+        ),
+        "f_number": Field(
+            "float",
+            5.6,
+            0.5,
+            64.0,
+            label="F-number",
+            doc="Lens aperture: the Airy PSF's size and the speckle grain (about wavelength x "
+            "f-number on the sensor).",
+        ),
+        "laser_wavelength_nm": Field(
+            "float",
+            690.0,
+            300.0,
+            2000.0,
+            label="Laser wavelength",
+            doc="Wavelength of the laser (690 nm for the Minolta VI-910).",
+        ),
         "roi_fraction": Field(
             "float",
             1.0,
@@ -322,7 +368,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
 
 # Two scanners resembling the thesis' Minolta VI-910 (about 0.17 mm point spacing at the
 # working distance) and VI-700 (about 0.44 mm), table 4.1. The laser line is about 1.4 pixel
-# pitches wide (sigma), so the stripe is resolved on the sensor (no peak locking).
+# pitches wide (sigma), so the stripe is resolved on the sensor (no peak locking). Optics
+# (assumed, not from the thesis): both a red 690 nm laser; the VI-910's 640x480 1/3" CCD has
+# 7.4 um pixels, the VI-700's 400x300 sensor on a 1/2" format about 16 um; f/5.6, diffraction
+# limited (Airy first zero 1.22 lambda N = 4.7 um: MTF 0.67 at the VI-910's pixel Nyquist, 0.84
+# at the VI-700's).
 SCANNER_PRESETS: dict[str, dict] = {
     "vi910": {
         "baseline_mm": 150.0,
@@ -331,6 +381,10 @@ SCANNER_PRESETS: dict[str, dict] = {
         "fov_deg": 10.4,
         "laser_sigma_mm": 0.25,
         "sweep_positions": 480,
+        "pixel_pitch_um": 7.4,
+        "lens_psf": "airy",
+        "f_number": 5.6,
+        "laser_wavelength_nm": 690.0,
     },
     "vi700": {
         "baseline_mm": 150.0,
@@ -339,6 +393,10 @@ SCANNER_PRESETS: dict[str, dict] = {
         "fov_deg": 16.8,
         "laser_sigma_mm": 0.6,
         "sweep_positions": 300,
+        "pixel_pitch_um": 16.0,
+        "lens_psf": "airy",
+        "f_number": 5.6,
+        "laser_wavelength_nm": 690.0,
     },
 }
 
