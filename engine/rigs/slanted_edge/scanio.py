@@ -79,6 +79,13 @@ class _Header:
     body_offset: int
 
 
+def _mixed_list_error(ew: str) -> BadInput:
+    return BadInput(
+        f"{ew}: has a list property together with other properties; only elements "
+        "of scalar properties or of one list property are supported"
+    )
+
+
 def _parse_header(data: bytes, where: str) -> _Header:
     if not data.startswith(b"ply"):
         raise BadInput(f"{where}: not a PLY file (it must start with the line 'ply')")
@@ -247,10 +254,7 @@ def _read_binary(data: bytes, hdr: _Header, where: str) -> dict[str, dict[str, n
             out[el.name] = {p.name + "_count": counts, p.name + "_first": first}
             pos += end
         else:
-            raise BadInput(
-                f"{ew}: has a list property together with other properties; only elements "
-                "of scalar properties or of one list property are supported"
-            )
+            raise _mixed_list_error(ew)
     return out
 
 
@@ -320,10 +324,7 @@ def _read_ascii(data: bytes, hdr: _Header, where: str) -> dict[str, dict[str, np
             out[el.name] = {p.name + "_count": counts, p.name + "_first": first}
             pos += end
         else:
-            raise BadInput(
-                f"{ew}: has a list property together with other properties; only elements "
-                "of scalar properties or of one list property are supported"
-            )
+            raise _mixed_list_error(ew)
     return out
 
 
