@@ -154,8 +154,11 @@ def test_photon_pass_matches_lambertian_disk(kind):
     if kind == "bellq":
         comb = bases.combine_exposures(res["positive"], res["negative"], res["scale"])
         np.testing.assert_allclose(comb, raw, rtol=1e-12, atol=1e-15)
+        # Two physical exposures (§6.4.1): films transmit, so both images are non-negative;
+        # the negative film passes about a third of what the positive one does (measured 0.33).
         assert res["negative"].max() > 0
-        assert res["positive"].max() * 0 == 0
+        assert res["positive"].min() >= 0 and res["negative"].min() >= 0
+        assert res["negative"].sum() < 0.5 * res["positive"].sum()
     lf = LightField.from_measurements(grid, plane, raw)
     assert lf.total_power().shape == (3,)
 
