@@ -38,6 +38,23 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
 
 
+def _add_workers(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="render frames on N local worker processes (Dask; default 1: in this process)",
+    )
+    p.add_argument(
+        "--dask-scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="render frames on the workers of a running Dask scheduler, e.g. tcp://lab-pc:8786 "
+        "(the capture folder must be on a filesystem they share; docs/workers.md)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m engine",
@@ -55,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("rig", help="rig scene file (TOML)")
     p.add_argument("--out", required=True, help="capture folder (created, or resumed)")
     _add_common(p)
+    _add_workers(p)
 
     p = sub.add_parser("fit", help="fit the model of a capture folder")
     p.add_argument("capture", help="capture folder (with capture.json)")
@@ -78,12 +96,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, help="output folder (rig.toml, capture/, model/, report/)"
     )
     _add_common(p)
+    _add_workers(p)
 
     p = sub.add_parser("demo", help="run the embedded scenes and write a report")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--full", action="store_true", help="run every scene at full size")
     p.add_argument("scenes", nargs="*", help="scene files (default: every scenes/*.toml)")
     _add_common(p)
+    _add_workers(p)
 
     p = sub.add_parser("check-rig", help="validate a rig scene file and print it normalised")
     p.add_argument("rig", help="rig scene file (TOML)")
@@ -140,7 +160,14 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     _set_threads(args)
     if verb == "simulate":
         progress.start("simulate", rig=args.rig)
-        out = api.simulate(args.rig, args.out, progress=progress, variant=args.variant)
+        out = api.simulate(
+            args.rig,
+            args.out,
+            progress=progress,
+            variant=args.variant,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
+        )
         result = {"capture": str(out)}
     elif verb == "fit":
         progress.start("fit", capture=args.capture)
@@ -152,7 +179,14 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
         result = {"validation": str(Path(args.model) / "validation.json"), "figures": figures}
     elif verb == "run":
         progress.start("run", rig=args.rig)
-        result = api.run(args.rig, args.out, progress=progress, variant=args.variant)
+        result = api.run(
+            args.rig,
+            args.out,
+            progress=progress,
+            variant=args.variant,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
+        )
     elif verb == "demo":
         progress.start("demo", out=args.out)
         index = api.demo(
@@ -161,6 +195,8 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
             progress=progress,
             variant=args.variant,
             scenes=args.scenes or None,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
         )
         result = {"report": str(index)}
     else:

@@ -29,6 +29,7 @@ from .capture import Capture
 from .errors import BadInput
 from .progress import Progress, null_progress
 from .rigfile import dumps_rig, load_rig, validate_rig
+from .workers import check_options, run_frames
 
 
 def _rig_root(rig: Any, rig_root: str | os.PathLike | None) -> Path:
@@ -50,11 +51,17 @@ def simulate(
     progress: Progress | None = None,
     variant: str | None = None,
     rig_root: str | os.PathLike | None = None,
+    *,
+    workers: int = 1,
+    dask_scheduler: str | None = None,
 ) -> Path:
     """Simulate a capture of ``rig`` into the capture folder ``out``; resume if interrupted.
 
+    ``workers`` > 1 renders frames on that many local worker processes, ``dask_scheduler``
+    (``tcp://host:port``) on a Dask cluster; the capture is the same (``docs/workers.md``).
     Returns the capture folder. Raises :class:`BadInput` if ``out`` holds another rig's capture.
     """
+    check_options(workers, dask_scheduler)
     progress = progress or null_progress()
     root = _rig_root(rig, rig_root)
     rig = _as_rig(rig, root)
@@ -67,17 +74,18 @@ def simulate(
     missing = set(capture.missing_ids())
     todo = [f for f in frames if f["id"] in missing]
     done_before = len(frames) - len(todo)
-    for i, frame in enumerate(todo):
-        progress.check()
-        n = done_before + i
-        sub = progress.sub(n / len(frames), (n + 1) / len(frames))
-        sub.update(0.0, f"frame {n + 1}/{len(frames)}: {frame['id']}", force=True)
-        t0 = time.perf_counter()
-        record = mod.simulate_frame(rig, frame, capture, sub, variant)
-        record.setdefault("id", frame["id"])
-        record.setdefault("seconds", round(time.perf_counter() - t0, 3))
-        capture.add_frame(record)
-        sub.update(1.0, f"frame {n + 1}/{len(frames)} done")
+    run_frames(
+        mod,
+        rig,
+        todo,
+        capture,
+        progress,
+        variant,
+        workers=workers,
+        dask_scheduler=dask_scheduler,
+        total=len(frames),
+        done_before=done_before,
+    )
     return capture.root
 
 
@@ -130,11 +138,16 @@ def run(
     progress: Progress | None = None,
     variant: str | None = None,
     rig_root: str | os.PathLike | None = None,
+    *,
+    workers: int = 1,
+    dask_scheduler: str | None = None,
 ) -> dict:
     """Simulate, fit, validate and report ``rig`` into ``out``; returns the report summary.
 
     Layout: ``out/rig.toml``, ``out/capture/``, ``out/model/``, ``out/report/``.
+    ``workers``, ``dask_scheduler``: where the frames run, as in :func:`simulate`.
     """
+    check_options(workers, dask_scheduler)
     progress = progress or null_progress()
     root = _rig_root(rig, rig_root)
     rig = _as_rig(rig, root)
@@ -153,7 +166,15 @@ def run(
         write_text(rig_path, dumps_rig(rig))
     stages = ("simulate", "fit", "validate", "report")
     progress.stage(stages[0], 0, len(stages))
-    capture_dir = simulate(rig, out / "capture", progress, variant, rig_root=root)
+    capture_dir = simulate(
+        rig,
+        out / "capture",
+        progress,
+        variant,
+        rig_root=root,
+        workers=workers,
+        dask_scheduler=dask_scheduler,
+    )
     progress.stage(stages[1], 1, len(stages))
     model_dir = fit(capture_dir, out / "model", progress)
     progress.stage(stages[2], 2, len(stages))
@@ -200,8 +221,15 @@ def demo(
     progress: Progress | None = None,
     variant: str | None = None,
     scenes: list[str | os.PathLike] | None = None,
+    *,
+    workers: int = 1,
+    dask_scheduler: str | None = None,
 ) -> Path:
-    """Run every embedded scene (at demo size unless ``full``) and write ``out/index.md``."""
+    """Run every embedded scene (at demo size unless ``full``) and write ``out/index.md``.
+
+    ``workers``, ``dask_scheduler``: where the frames run, as in :func:`simulate`.
+    """
+    check_options(workers, dask_scheduler)
     progress = progress or null_progress()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -220,7 +248,15 @@ def demo(
         progress.stage(f"scene {path.stem}", i, len(files))
         rig = resize(load_rig(path), size)
         t0 = time.perf_counter()
-        summary = run(rig, out / path.stem, _ScaledProgress(progress), variant, path.parent)
+        summary = run(
+            rig,
+            out / path.stem,
+            _ScaledProgress(progress),
+            variant,
+            path.parent,
+            workers=workers,
+            dask_scheduler=dask_scheduler,
+        )
         summary["seconds"] = round(time.perf_counter() - t0, 1)
         summaries.append(summary)
         rel = Path(path.stem) / "report" / "report.md"
