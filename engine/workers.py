@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import numbers
 import os
 import re
 import sys
@@ -41,17 +42,17 @@ TIMING_FIELDS = ("seconds", "photons_per_s")
 
 def check_options(workers: Any = 1, dask_scheduler: Any = None) -> None:
     """Raise :class:`BadInput` unless ``workers`` and ``dask_scheduler`` make sense."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise BadInput(
-            f"workers = {workers!r} (--workers): expected an integer >= 1 (the number of local worker "
-            "processes; 1 runs the frames in this process)"
+            f"workers = {workers!r} (--workers): expected an integer >= 1 (the number of "
+            "local worker processes; 1 renders the frames in this process)"
         )
     if dask_scheduler is None:
         return
     if not isinstance(dask_scheduler, str) or not _ADDRESS.match(dask_scheduler):
         raise BadInput(
-            f"dask_scheduler = {dask_scheduler!r} (--dask-scheduler): expected the address of a running Dask "
-            "scheduler such as tcp://lab-pc-1:8786"
+            f"dask_scheduler = {dask_scheduler!r} (--dask-scheduler): expected the address of "
+            "a running Dask scheduler such as tcp://lab-pc-1:8786"
         )
     if workers != 1:
         raise BadInput(
@@ -79,6 +80,7 @@ def run_frames(
     capture). Raises :class:`Interrupted` on cancel: the frames finished by then stay recorded.
     """
     check_options(workers, dask_scheduler)
+    workers = int(workers)
     total = total if total is not None else done_before + len(todo)
     if workers == 1 and dask_scheduler is None:
         _run_serial(mod, rig, todo, capture, progress, variant, total, done_before)
@@ -182,7 +184,7 @@ def _run_dask(rig, todo, capture, progress, variant, workers, address, total, do
 
 def _connect(distributed, address: str):
     try:
-        return distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        return distributed.Client(address, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
         raise BadInput(
             f"dask_scheduler = {address!r}: no Dask scheduler answered within {CONNECT_TIMEOUT} "
