@@ -56,6 +56,29 @@ REQUIREMENTS: list[tuple[str, str]] = [
     ("pyparsing", "3.3.3"),
     ("python-dateutil", "4.0.0"),
     ("tzdata", "2026.6"),
+    # Frames on many workers (docs/workers.md): dask + distributed and what they import.
+    # psutil, msgpack, PyYAML, MarkupSafe and tornado are binary (one wheel per platform);
+    # importlib_metadata (with zipp, lazy-importer) is dask's backport on Python < 3.12.
+    ("dask", "2026.8.0"),
+    ("distributed", "2026.8.0"),
+    ("click", "8.5.1"),
+    ("cloudpickle", "3.1.3"),
+    ("fsspec", "2026.9.0"),
+    ("importlib_metadata", "10.2.0"),
+    ("zipp", "4.1.2"),
+    ("lazy-importer", "0.1.0"),
+    ("partd", "1.4.2"),
+    ("locket", "1.0.0"),
+    ("toolz", "1.2.0"),
+    ("PyYAML", "6.0.4"),
+    ("jinja2", "3.1.6"),
+    ("MarkupSafe", "3.0.4"),
+    ("msgpack", "1.2.4"),
+    ("psutil", "7.2.2"),
+    ("sortedcontainers", "2.4.0"),
+    ("tblib", "3.2.2"),
+    ("tornado", "6.6.2"),
+    ("zict", "3.0.0"),
 ]
 PYTHON_VERSION = "3.11"
 
