@@ -284,11 +284,21 @@ class _WorkerProgress:
 
 
 _applied_threads: int | None = None
+_own_threads: list[int | None] = []  # the worker's own ACQLAB_THREADS, read before we set it
 
 
 def _use_threads(threads: dict[str, int] | int) -> None:
-    """Set this worker's Mitsuba threads, before Mitsuba loads or again if it changed."""
+    """Set this worker's Mitsuba threads, before Mitsuba loads or again if it changed.
+
+    An int is the client's ``ACQLAB_THREADS``; a dict (host -> task slots) means the client set
+    none: then the worker's own ``ACQLAB_THREADS`` (set where ``dask worker`` was started)
+    wins, else the host's cores are shared by its slots.
+    """
     global _applied_threads
+    if not _own_threads:
+        _own_threads.append(_user_threads())
+    if isinstance(threads, dict) and _own_threads[0] is not None:
+        threads = _own_threads[0]
     if isinstance(threads, dict):
         from distributed import get_worker
         from distributed.comm import get_address_host
