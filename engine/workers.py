@@ -32,8 +32,8 @@ from .errors import BadInput, Interrupted
 
 # How long to wait for a scheduler given by address before calling it unreachable.
 CONNECT_TIMEOUT = "10s"
-# How often the client looks at the cancel flag while frames are out on workers.
-POLL_S = 0.2
+# How often the client looks for finished frames and at the cancel flag.
+POLL_S = 0.05
 
 _ADDRESS = re.compile(r"^(tcp|tls|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.\-]+):[0-9]{1,5}$")
 # Record fields that measure this run, not the frame; they differ between any two runs.
@@ -136,7 +136,7 @@ def _run_dask(rig, todo, capture, progress, variant, workers, address, total, do
             client = _connect(distributed, address)
         else:
             cluster = _local_cluster(distributed, workers)
-            client = distributed.Client(cluster)
+            client = distributed.Client(cluster, set_as_default=False)
         threads = _threads_by_host(distributed, client)
         if not client.scheduler_info().get("workers"):
             progress.warn(f"{where}: no workers yet; frames wait until one joins")
@@ -159,13 +159,12 @@ def _run_dask(rig, todo, capture, progress, variant, workers, address, total, do
         pending = set(ids)
         done = done_before
         progress.update(done / total, f"{len(todo)} frames sent to {where}", force=True)
+        completed = distributed.as_completed(list(ids), loop=client.loop)
         while pending:
             progress.check()
-            try:
-                finished, _ = distributed.wait(
-                    list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED"
-                )
-            except TimeoutError:
+            finished = completed.next_batch(block=False)
+            if not finished:
+                time.sleep(POLL_S)
                 continue
             results = []
             for fut in finished:
@@ -184,7 +183,7 @@ def _run_dask(rig, todo, capture, progress, variant, workers, address, total, do
 
 def _connect(distributed, address: str):
     try:
-        return distributed.Client(address, timeout=CONNECT_TIMEOUT)
+        return distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise BadInput(
             f"dask_scheduler = {address!r}: no Dask scheduler answered within {CONNECT_TIMEOUT} "
