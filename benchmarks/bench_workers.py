@@ -15,7 +15,7 @@ Measured in one process, against a baseline measured in the same run:
    and the speed-up ``serial / workers``. Each worker process imports Mitsuba and compiles its
    kernels once, which a short capture feels.
    With ``--repeat``, serial and worker runs alternate and the fastest of each counts (other
-   people's jobs on a shared machine slow single runs).
+   people's jobs on a shared machine slow single runs); each pair's ratio is printed too.
 3. The scheduler's cost per frame: a no-op task on the same kind of cluster, submit → result
    one at a time (latency) and many at once (seconds per task), against a direct call, and as
    a fraction of the serial seconds per frame.
@@ -138,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "frames_identical": same,
         "serial_runs_s": [round(x, 3) for x in serial],
         "workers_runs_s": [round(x, 3) for x in parallel],
+        "pairwise_speed_ups": [round(a / b, 3) for a, b in zip(serial, parallel, strict=True)],
         "cluster_start_s": round(over["cluster_start_s"], 3),
         "cluster_close_s": round(over["cluster_close_s"], 3),
         "task_latency_ms": round(over["latency_s"] * 1e3, 3),
@@ -164,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{100 * result['latency_vs_frame']:.2f} % of a serial frame), "
         f"{result['task_batch_ms']:.2f} ms per task when {200} are in flight"
     )
+    print(f"speed-up of each alternating pair: {result['pairwise_speed_ups']}")
     return 0
 
 
