@@ -49,6 +49,23 @@ def _add_size(p: argparse.ArgumentParser, default: str | None = None) -> None:
     )
 
 
+def _add_workers(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="render frames on N local worker processes (Dask; default 1: in this process)",
+    )
+    p.add_argument(
+        "--dask-scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="render frames on the workers of a running Dask scheduler, e.g. tcp://lab-pc:8786 "
+        "(the capture folder must be on a filesystem they share; docs/workers.md)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m engine",
@@ -67,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="capture folder (created, or resumed)")
     _add_size(p)
     _add_common(p)
+    _add_workers(p)
 
     p = sub.add_parser("fit", help="fit the model of a capture folder")
     p.add_argument("capture", help="capture folder (with capture.json)")
@@ -91,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_size(p)
     _add_common(p)
+    _add_workers(p)
 
     p = sub.add_parser("demo", help="run the embedded scenes and write a report")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
@@ -98,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenes", nargs="*", help="scene files (default: every scenes/*.toml)")
     _add_size(p, None)
     _add_common(p)
+    _add_workers(p)
 
     p = sub.add_parser("check-rig", help="validate a rig scene file and print it normalised")
     p.add_argument("rig", help="rig scene file (TOML)")
@@ -158,7 +178,13 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     if verb == "simulate":
         progress.start("simulate", rig=args.rig)
         out = api.simulate(
-            args.rig, args.out, progress=progress, variant=args.variant, size=args.size
+            args.rig,
+            args.out,
+            progress=progress,
+            variant=args.variant,
+            size=args.size,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
         )
         result = {"capture": str(out)}
     elif verb == "fit":
@@ -172,7 +198,13 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     elif verb == "run":
         progress.start("run", rig=args.rig)
         result = api.run(
-            args.rig, args.out, progress=progress, variant=args.variant, size=args.size
+            args.rig,
+            args.out,
+            progress=progress,
+            variant=args.variant,
+            size=args.size,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
         )
     elif verb == "demo":
         progress.start("demo", out=args.out)
@@ -185,6 +217,8 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
             variant=args.variant,
             scenes=args.scenes or None,
             size=args.size,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
         )
         result = {"report": str(index)}
     else:
