@@ -159,6 +159,17 @@ def _set_threads(args: argparse.Namespace) -> None:
         os.environ["ACQLAB_THREADS"] = str(threads)
 
 
+def _frame_options(args: argparse.Namespace, progress: Progress) -> dict:
+    """The options of the verbs that simulate: progress, variant, size and where frames run."""
+    return {
+        "progress": progress,
+        "variant": args.variant,
+        "size": args.size,
+        "workers": args.workers,
+        "dask_scheduler": args.dask_scheduler,
+    }
+
+
 def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     from . import api
 
@@ -177,15 +188,7 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
     _set_threads(args)
     if verb == "simulate":
         progress.start("simulate", rig=args.rig)
-        out = api.simulate(
-            args.rig,
-            args.out,
-            progress=progress,
-            variant=args.variant,
-            size=args.size,
-            workers=args.workers,
-            dask_scheduler=args.dask_scheduler,
-        )
+        out = api.simulate(args.rig, args.out, **_frame_options(args, progress))
         result = {"capture": str(out)}
     elif verb == "fit":
         progress.start("fit", capture=args.capture)
@@ -197,28 +200,13 @@ def _dispatch(args: argparse.Namespace, progress: Progress) -> int:
         result = {"validation": str(validation_path(args.model)), "figures": figures}
     elif verb == "run":
         progress.start("run", rig=args.rig)
-        result = api.run(
-            args.rig,
-            args.out,
-            progress=progress,
-            variant=args.variant,
-            size=args.size,
-            workers=args.workers,
-            dask_scheduler=args.dask_scheduler,
-        )
+        result = api.run(args.rig, args.out, **_frame_options(args, progress))
     elif verb == "demo":
         progress.start("demo", out=args.out)
         if args.full and args.size not in (None, "full"):
             raise BadInput(f"--full and --size {args.size}: give one of them")
         index = api.demo(
-            args.out,
-            full=args.full,
-            progress=progress,
-            variant=args.variant,
-            scenes=args.scenes or None,
-            size=args.size,
-            workers=args.workers,
-            dask_scheduler=args.dask_scheduler,
+            args.out, full=args.full, scenes=args.scenes or None, **_frame_options(args, progress)
         )
         result = {"report": str(index)}
     else:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import BadInput
+from ...sim.meshes import triangle_mesh
 from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
 from .optics import apply_lens, lens_reach_px, speckle_pattern
 from .postprocess import apply_postprocess
@@ -59,25 +60,6 @@ _SAMPLER = "multijitter"
 
 # ---------------------------------------------------------------------------------------------
 # Small helpers
-
-
-def _make_mesh(mi, vertices: np.ndarray, faces: np.ndarray, albedo: float = 0.5):
-    """A Mitsuba triangle mesh (flat normals) with a diffuse BSDF of reflectance ``albedo``."""
-    mesh = mi.Mesh(
-        "target",
-        int(len(vertices)),
-        int(len(faces)),
-        has_vertex_normals=False,
-        has_vertex_texcoords=False,
-    )
-    params = mi.traverse(mesh)
-    pos_type = type(params["vertex_positions"])
-    face_type = type(params["faces"])
-    params["vertex_positions"] = pos_type(np.ascontiguousarray(vertices, np.float32).ravel())
-    params["faces"] = face_type(np.ascontiguousarray(faces, np.uint32).ravel())
-    params["bsdf.reflectance.value"] = float(albedo)
-    params.update()
-    return mesh
 
 
 # ---------------------------------------------------------------------------------------------
@@ -218,7 +200,9 @@ def scan_known_answer(
     # few tens of mm keep the depth exact to ~1e-5 mm instead of ~1e-4 mm at 600 mm.
     centre = vertices.mean(axis=0)
     local = vertices - centre
-    scene = mi.load_dict({"type": "scene", "target": _make_mesh(mi, local, faces)})
+    scene = mi.load_dict(
+        {"type": "scene", "target": triangle_mesh(mi, "target", local, faces, 0.5)}
+    )
     x_first = float(tg.get("offset_x_mm", 0.0)) - (cols - 1) / 2.0 * spacing
     y_top = float(tg.get("offset_y_mm", 0.0)) + (rows - 1) / 2.0 * spacing
     x0 = x_first - radius * hf - centre[0]
@@ -631,7 +615,7 @@ def scan_physical(
                 "irradiance": {"type": "bitmap", "data": mi.TensorXf(texture), "raw": True},
                 "to_world": laser_to_world(math.atan2(geom.baseline, geom.distance)),
             },
-            "target": _make_mesh(mi, vertices, faces, float(tg["albedo"])),
+            "target": triangle_mesh(mi, "target", vertices, faces, float(tg["albedo"])),
         }
     )
     params = mi.traverse(scene)
