@@ -35,6 +35,29 @@ def _scenes_of(kind: str):
     return [p for p in scene_files() if load_rig(p)["kind"] == kind]
 
 
+def test_the_protocol_is_what_the_spine_calls():
+    """Every stage of RigModule is called by the pipeline or the frame runner, with the
+    protocol's arguments in order (so the protocol documents the real calls, not a wish)."""
+    import ast
+    import inspect
+
+    from engine import pipeline, workers
+
+    calls: dict[str, list[tuple[int, set[str]]]] = {}
+    for module in (pipeline, workers):
+        for node in ast.walk(ast.parse(inspect.getsource(module))):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+                if node.func.attr in STAGES:
+                    keywords = {k.arg for k in node.keywords}
+                    calls.setdefault(node.func.attr, []).append((len(node.args), keywords))
+    assert set(calls) == set(STAGES)
+    for stage, seen in calls.items():
+        params = [p for p in inspect.signature(getattr(RigModule, stage)).parameters][1:]
+        for n, keywords in seen:  # every parameter given, positionally or by its name
+            assert keywords <= set(params[n:]), (stage, n, keywords, params)
+            assert set(params) == set(params[:n]) | keywords, (stage, n, keywords, params)
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_kind_keeps_the_contract(kind):
     mod = rigs.get_module(kind)
@@ -42,15 +65,6 @@ def test_kind_keeps_the_contract(kind):
     assert isinstance(mod, RigModule)
     k = mod.KIND
     assert isinstance(k, RigKind) and k.name == kind and k.doc and k.schema
-    assert set(STAGES) == {
-        "plan_frames",
-        "calibration",
-        "simulate_frame",
-        "fit",
-        "validate",
-        "report",
-        "resize",
-    }
     for table in k.fit_tables:
         assert table in k.schema
     # resize gives a valid rig at every size, and "full" is the rig as stored
