@@ -10,7 +10,8 @@ still tested from its installed copy alone.
 
 - pytest side: :func:`needs_bpy`, :func:`build_extension_zip`, :func:`phase_dirs`,
   :func:`run_phase`, :func:`check`;
-- Blender side: :class:`Checks`, :class:`RecordingLayout` / :func:`draw_all_panels`,
+- Blender side: :class:`Checks`, :class:`RecordingLayout` / :func:`draw_panel` /
+  :func:`draw_all_panels`,
   :func:`undocumented_properties`.
 """
 
@@ -158,10 +159,12 @@ class RecordingLayout:
     Each ``prop`` name is checked against its data's RNA properties, each ``operator`` id
     against ``bpy.ops`` (and the properties set on the returned operator against the operator's
     RNA), each keyword and icon against the UILayout function's parameters; sub-layouts (row,
-    column, box, split, grid_flow ...) record into the same lists.
+    column, box, split, grid_flow ...) record into the same lists; with ``labels`` (a list)
+    the text of every ``label`` call is appended to it, in drawing order.
     """
 
-    def __init__(self, bpy, problems: list, stats: dict, where: str):
+    def __init__(self, bpy, problems: list, stats: dict, where: str, labels: list | None = None):
+        object.__setattr__(self, "_labels", labels)
         object.__setattr__(self, "_bpy", bpy)
         object.__setattr__(self, "_problems", problems)
         object.__setattr__(self, "_stats", stats)
@@ -182,7 +185,7 @@ class RecordingLayout:
         if name not in self._functions:
             self._problems.append(f"{self._where}: UILayout has no function {name!r}")
             return lambda *a, **k: RecordingLayout(
-                self._bpy, self._problems, self._stats, self._where
+                self._bpy, self._problems, self._stats, self._where, self._labels
             )
         params = [p.identifier for p in self._functions[name].parameters if not p.is_output]
 
@@ -196,13 +199,15 @@ class RecordingLayout:
             if icon is not None and icon not in self._icons:
                 self._problems.append(f"{self._where}: {name}(): unknown icon {icon!r}")
             self._stats[name] = self._stats.get(name, 0) + 1
+            if name == "label" and self._labels is not None:
+                self._labels.append(bound.get("text", ""))
             if name in ("prop", "prop_enum", "prop_menu_enum", "props_enum", "prop_tabs_enum"):
                 self._check_prop(name, bound.get("data"), bound.get("property"))
             elif name == "operator":
                 return self._operator(bound.get("operator", ""))
             if name in self.SUBLAYOUTS:
                 return RecordingLayout(
-                    self._bpy, self._problems, self._stats, f"{self._where}.{name}"
+                    self._bpy, self._problems, self._stats, f"{self._where}.{name}", self._labels
                 )
             return None
 
@@ -244,6 +249,17 @@ class _OperatorStub:
     def __setattr__(self, name, value):
         if self._names is not None and name not in self._names:
             self._problems.append(f"{self._where}: operator {self._id} has no property {name!r}")
+
+
+def draw_panel(bpy, panel_cls, where: str = "panel") -> tuple[list[str], list[str]]:
+    """Draw one panel into a recording layout: its problems and the texts of its labels."""
+    from types import SimpleNamespace
+
+    problems: list[str] = []
+    labels: list[str] = []
+    layout = RecordingLayout(bpy, problems, {}, where, labels)
+    panel_cls.draw(SimpleNamespace(layout=layout), bpy.context)
+    return problems, labels
 
 
 def draw_all_panels(bpy, addon, preferences=None) -> tuple[bool, dict]:

@@ -30,16 +30,23 @@ from blender_helpers import (
     MODULE,
     ROOT,
     Checks,
-    RecordingLayout,
     build_extension_zip,
     check,
     draw_all_panels,
+    draw_panel,
     needs_bpy,
     phase_dirs,
     run_phase,
 )
 
 RMS_BAR = 0.05
+DISTANCES_M = (0.25, 0.75, 3.0)
+# Cycles (32², 1024 spp) against the engine's spot sum, one render: measured rel RMS
+# 1.35 / 1.13 / 1.11 % at 0.25 / 0.75 / 3 m, all of it Cycles noise (two seeds: 1.29 / 1.15 /
+# 1.18 %; what is left after removing it: ≤ 0.4 %). Bar: about twice the noise.
+DISTANCE_RMS_BAR = {"250": 0.025, "750": 0.025, "3000": 0.025}
+# measured |power ratio − 1| ≤ 0.0004 (two seeds averaged)
+POWER_BAR = 0.003
 
 
 if "pytest" in sys.modules:
@@ -73,6 +80,25 @@ if "pytest" in sys.modules:
         print("Cycles vs engine:", detail)
         assert detail["rel_rms"] <= RMS_BAR
 
+    def test_cycles_render_matches_spot_sum_at_every_distance(report):
+        found = report["checks"].get("cycles_distances")
+        assert found is not None, report.get("_output", "")
+        rows = found["detail"]
+        assert isinstance(rows, dict), rows
+        print("Cycles vs engine spot sum (eq. 6.13) per distance:")
+        for key, r in rows.items():
+            print(
+                f"  {key:>5} mm: rel RMS {r['rel_rms']:.4f} (noise-corrected "
+                f"{r['rel_rms_noise_corrected']:.4f}), power ratio {r['power_ratio']:.5f}, "
+                f"Cycles noise {r['cycles_noise_rel_rms']:.4f}, spot sum vs exact "
+                f"{r['spot_sum_vs_exact_rel_rms']:.4f}, {r['render_s']:.1f} s"
+            )
+        assert sorted(rows, key=float) == [f"{z * 1000:g}" for z in DISTANCES_M]
+        for key, r in rows.items():
+            assert r["rel_rms"] <= DISTANCE_RMS_BAR[key], (key, r)
+            assert abs(r["power_ratio"] - 1) <= POWER_BAR, (key, r)
+        check(report, "cycles_distances")
+
     def test_strength_control_drives_every_light(report):
         check(report, "strength_driver")
 
@@ -86,6 +112,10 @@ if "pytest" in sys.modules:
 
     def test_plain_spots_for_eevee(report):
         check(report, "plain_spots")
+
+    def test_panel_says_the_light_is_clipped_to_the_measured_cone(report):
+        detail = check(report, "panel_cone_note")["detail"]
+        print("cone note:", detail["labels"])
 
     def test_bad_model_folder_reports_and_cancels(report):
         check(report, "bad_folder")
@@ -122,8 +152,23 @@ def _make_model(model_dir: Path):
     return lf
 
 
+def _lit_half_width(spots, z_mm: float) -> float:
+    """Half width (mm) of the square holding every spot's gobo cone on the plane at z_mm."""
+    far = 0.0
+    for sp in spots:
+        u, v = sp["position_mm"][:2]
+        tx0, tx1, ty0, ty1 = sp["tan_extent"]
+        far = max(far, abs(u + tx0 * z_mm), abs(u + tx1 * z_mm))
+        far = max(far, abs(v + ty0 * z_mm), abs(v + ty1 * z_mm))
+    return far
+
+
 def _render_setup(bpy, n: int, spp: int):
     scene = bpy.context.scene
+    # The startup scene's cube (±1 m around the origin, where the light goes), its point light
+    # and camera: the cube would hide a plane beyond 1 m and the point light would light it.
+    for obj in list(scene.objects):
+        bpy.data.objects.remove(obj)
     scene.render.engine = "CYCLES"
     cy = scene.cycles
     cy.device = "CPU"
@@ -154,8 +199,7 @@ def _render_setup(bpy, n: int, spp: int):
 def _plane_and_camera(bpy, rho: float, z: float, half: float):
     scene = bpy.context.scene
     mesh = bpy.data.meshes.new("Test Plane")
-    h = 2 * half
-    mesh.from_pydata([(-h, -h, z), (h, -h, z), (h, h, z), (-h, h, z)], [], [(0, 1, 2, 3)])
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
     obj = bpy.data.objects.new("Test Plane", mesh)
     scene.collection.objects.link(obj)
     mat = bpy.data.materials.new("Test White")
@@ -170,11 +214,22 @@ def _plane_and_camera(bpy, rho: float, z: float, half: float):
     mesh.materials.append(mat)
     cam = bpy.data.cameras.new("Test Camera")
     cam.type = "ORTHO"
-    cam.ortho_scale = 2 * half
     cam_obj = bpy.data.objects.new("Test Camera", cam)
     cam_obj.location = (0.0, 0.0, -0.1)  # between the lights (z = 0) and the plane, facing -Z
     scene.collection.objects.link(cam_obj)
     scene.camera = cam_obj
+    _place_plane(bpy, z, half)
+
+
+def _place_plane(bpy, z: float, half: float):
+    """The test plane at world z (twice the frame) and the camera's frame ±half (m)."""
+    mesh = bpy.data.objects["Test Plane"].data
+    h = 2 * half
+    co = [(-h, -h, z), (h, -h, z), (h, h, z), (-h, h, z)]
+    mesh.vertices.foreach_set("co", [c for v in co for c in v])
+    mesh.update()
+    bpy.context.scene.camera.data.ortho_scale = 2 * half
+    bpy.context.view_layer.update()
 
 
 def _render(bpy, path: Path):
@@ -215,7 +270,7 @@ def phase(zip_path: str, work: str) -> None:
         return
     model_dir = work_dir / "model"
     lf = _make_model(model_dir)
-    n_px, half, rho, z_m = 32, 0.3, 0.8, 0.75
+    n_px, half_m, rho, z_m = 32, 0.3, 0.8, 0.75
 
     def import_structure():
         _render_setup(bpy, n_px, 1024)
@@ -257,14 +312,14 @@ def phase(zip_path: str, work: str) -> None:
 
     if not checks.step("import_structure", import_structure):
         return
-    _plane_and_camera(bpy, rho, -z_m, half)
+    _plane_and_camera(bpy, rho, -z_m, half_m)
 
     def cycles_vs_engine():
         t0 = time.perf_counter()
         rgb = _render(bpy, work_dir / "gobo.exr")
         seconds = time.perf_counter() - t0
         e_cycles = math.pi * rgb.mean(axis=-1) / rho
-        c = (np.arange(n_px) + 0.5) * (2 * half) / n_px - half
+        c = (np.arange(n_px) + 0.5) * (2 * half_m) / n_px - half_m
         xl, yl = np.meshgrid(c, -c)  # image row 0 is the top (+Y)
         li = state["li"]
         pts = np.array(
@@ -324,6 +379,72 @@ def phase(zip_path: str, work: str) -> None:
 
     checks.step("far_field", far_field)
 
+    def cycles_distances():
+        # The imported light (the spot sum, eq. 6.13) in Cycles on the white plane at 0.25,
+        # 0.75 and 3 m against the engine's own spot sum at that distance
+        # (direct.direct_irradiance, central rays, bilinear gobos: what the lights compute),
+        # each rendered twice (seeds 1, 2) to measure Cycles' noise at these settings.
+        from engine.rigs.light_source import direct
+
+        li = state["li"]
+        spots = json.loads((model_dir / "model.json").read_text())["results"]["spots"]
+        rows = {}
+        for z in DISTANCES_M:
+            half = 1.05 * _lit_half_width(spots, z * 1000.0) / 1000.0
+            _place_plane(bpy, -z, half)
+            t0 = time.perf_counter()
+            e = []
+            for seed in (1, 2):
+                bpy.context.scene.cycles.seed = seed
+                rgb = _render(bpy, work_dir / f"gobo_{z:g}m_seed{seed}.exr")
+                e.append(math.pi * rgb.mean(axis=-1) / rho)
+            seconds = time.perf_counter() - t0
+            c = (np.arange(n_px) + 0.5) * (2 * half) / n_px - half
+            xl, yl = np.meshgrid(c, -c)  # image row 0 is the top (+Y)
+            pts = np.array(
+                [
+                    list(li.local_to_lf((x, y, -z)))
+                    for x, y in zip(xl.ravel(), yl.ravel(), strict=True)
+                ]
+            )
+            ref = np.asarray(direct.direct_irradiance(lf, pts), float)
+            ref = ref.reshape(n_px, n_px, -1).mean(axis=-1)
+            exact = np.asarray(lf.irradiance_at_points(pts, np.array([0.0, 0.0, -1.0])), float)
+            exact = exact.reshape(n_px, n_px, -1).mean(axis=-1)
+            norm = float(np.sqrt(np.mean(ref**2)))
+
+            def rel(a, b, norm=norm):
+                return float(np.sqrt(np.mean((a - b) ** 2)) / norm)
+
+            both = (e[0] + e[1]) / 2
+            noise = rel(e[0], e[1]) / math.sqrt(2)  # one render's noise
+            rms_both = rel(both, ref)
+            rows[f"{z * 1000:g}"] = {
+                "distance_m": z,
+                "plane_half_m": half,
+                "rel_rms": rel(e[0], ref),
+                "rel_rms_two_seeds": rms_both,
+                "cycles_noise_rel_rms": noise,
+                # what is left of the two-seed error once their noise (σ²/2) is taken out
+                "rel_rms_noise_corrected": math.sqrt(max(0.0, rms_both**2 - noise**2 / 2)),
+                "power_ratio": float(both.sum() / ref.sum()),
+                "power_ratio_seed_spread": float(abs(e[0].sum() - e[1].sum()) / ref.sum()),
+                "spot_sum_vs_exact_rel_rms": float(
+                    np.sqrt(np.mean((ref - exact) ** 2)) / np.sqrt(np.mean(exact**2))
+                ),
+                "render_s": seconds,
+            }
+        bpy.context.scene.cycles.seed = 1
+        _place_plane(bpy, -z_m, half_m)
+        state["distances"] = rows
+        ok = all(
+            r["rel_rms"] <= DISTANCE_RMS_BAR[k] and abs(r["power_ratio"] - 1) <= POWER_BAR
+            for k, r in rows.items()
+        )
+        return ok, rows
+
+    checks.step("cycles_distances", cycles_distances)
+
     def panel_cycles():
         scene = bpy.context.scene
         scene.render.engine = "CYCLES"
@@ -338,37 +459,82 @@ def phase(zip_path: str, work: str) -> None:
         scene.render.engine = (
             "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in engines else ("BLENDER_EEVEE")
         )
-        from types import SimpleNamespace
-
-        problems, stats, labels = [], {}, []
-
-        class Recording(RecordingLayout):
-            def __getattr__(self, name):
-                fn = super().__getattr__(name)
-                if name == "label":
-
-                    def label(*a, **k):
-                        labels.append(k.get("text", a[0] if a else ""))
-                        return fn(*a, **k)
-
-                    return label
-                if name in self.SUBLAYOUTS:
-
-                    def sub(*a, **k):
-                        fn(*a, **k)
-                        return Recording(self._bpy, self._problems, self._stats, self._where)
-
-                    return sub
-                return fn
-
         panels = sys.modules[f"{MODULE}.blender_addon.rigs.light_source.panels"]
-        panel = panels.VIEW3D_PT_acqlab_light_source
-        panel.draw(SimpleNamespace(layout=Recording(bpy, problems, stats, "eevee")), bpy.context)
+        problems, labels = draw_panel(bpy, panels.VIEW3D_PT_acqlab_light_source, "eevee")
         msg = any("EEVEE" in t for t in labels)
         scene.render.engine = "CYCLES"
         return not problems and msg, {"problems": problems, "eevee_message": msg}
 
     checks.step("panel_eevee", panel_eevee)
+
+    def panel_cone_note():
+        # The light is clipped to the measured cone: the panel says so beside Import, with the
+        # captured power fraction when validation.json has it (a number, or one per distance),
+        # and nothing about it when it does not; the operator's tooltip, the mode's description
+        # and the imported empty say so too.
+        cov = sys.modules[f"{MODULE}.blender_addon.rigs.light_source.coverage"]
+        panels = sys.modules[f"{MODULE}.blender_addon.rigs.light_source.panels"]
+        panel = panels.VIEW3D_PT_acqlab_light_source
+        st = bpy.context.scene.acqlab.light_source
+        st.model_dir = str(model_dir)
+        val_path = model_dir / "validation.json"
+        val_path.unlink(missing_ok=True)
+        seen = {}
+        problems = []
+        for case, content in (
+            ("no_file", None),
+            ("no_key", {"near_field_rel_rms": {"750": 0.02}}),
+            ("number", {"captured_power_fraction": 0.617}),
+            ("per_distance", {"captured_power_fraction": {"750": 0.58, "3000": 0.64}}),
+        ):
+            if content is not None:
+                val_path.write_text(json.dumps(content))
+            found, seen[case] = draw_panel(bpy, panel, case)
+            problems += found
+        val_path.write_text(json.dumps({"captured_power_fraction": 0.617}))
+        st.far_field = False
+        assert bpy.ops.acqlab.light_source_import() == {"FINISHED"}
+        empty = st.light_object
+        note = str(empty.get("acqlab_note", ""))
+        fraction = empty.get("acqlab_captured_power_fraction")
+        tooltip = bpy.ops.acqlab.light_source_import.get_rna_type().description
+        items = st.bl_rna.properties["import_mode"].enum_items
+        for o in [*empty.children, empty]:
+            bpy.data.objects.remove(o)
+        val_path.unlink()
+        st.light_object = state["empty"]
+        st.far_field = True
+
+        def cone(labels):
+            return [t for t in labels if t == cov.CONE_LABEL]
+
+        def share(labels):
+            return [t for t in labels if "forward power" in t]
+
+        near_import = seen["no_file"].index(cov.CONE_LABEL) > seen["no_file"].index("Import")
+        ok = (
+            not problems
+            and all(len(cone(labels)) == 1 for labels in seen.values())
+            and near_import
+            and not share(seen["no_file"])
+            and not share(seen["no_key"])
+            and share(seen["number"]) == ["Carries 62 % of the luminaire's forward power"]
+            and share(seen["per_distance"]) == ["Carries 58–64 % of the luminaire's forward power"]
+            and "measured cone" in note
+            and fraction is not None
+            and abs(fraction - 0.617) < 1e-9
+            and "measured cone" in tooltip
+            and "measured cone" in items["gobo"].description
+        )
+        return ok, {
+            "problems": problems,
+            "labels": {k: cone(v) + share(v) for k, v in seen.items()},
+            "empty_note": note,
+            "empty_fraction": fraction,
+            "tooltip": tooltip,
+        }
+
+    checks.step("panel_cone_note", panel_cone_note)
 
     def plain_spots():
         st = bpy.context.scene.acqlab.light_source
@@ -498,10 +664,19 @@ def phase(zip_path: str, work: str) -> None:
         assert bpy.ops.acqlab.light_source_import() == {"FINISHED"}
         spots = state["li"].light_parts(st.light_object)["spot"]
         ok = capture["complete"] and len(capture["frames"]) == 50 and len(spots) == 25
+        # The panel's captured fraction follows what the engine's validation wrote: shown when
+        # validation.json has captured_power_fraction, absent while it does not.
+        panels = sys.modules[f"{MODULE}.blender_addon.rigs.light_source.panels"]
+        labels = draw_panel(bpy, panels.VIEW3D_PT_acqlab_light_source)[1]
+        shown = [t for t in labels if "forward power" in t]
+        has_key = "captured_power_fraction" in validation
+        ok = ok and bool(shown) == has_key
         return ok and "750" in validation["near_field_rel_rms"], {
             "frames": len(capture["frames"]),
             "spots": len(spots),
             "near_field_rel_rms": validation["near_field_rel_rms"],
+            "captured_power_fraction": validation.get("captured_power_fraction"),
+            "panel_fraction_label": shown,
         }
 
     checks.step("jobs_pipeline", jobs_pipeline)

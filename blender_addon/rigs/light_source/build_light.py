@@ -27,6 +27,11 @@ is ``K · candela`` with ``K = 1 / (18 π²)`` per W of light power (measured wi
 linear in the candela values, independent of the profile's shape), so the far-field light gets
 ``energy = 18 π² · strength`` W and intensities equal to the file's values in W/sr.
 
+The light is **clipped to the measured cone**: each gobo covers only M (CLIP), so only light
+that crossed the filter grid and reached M is reproduced. The empty says so (``acqlab_note``)
+and, where the model folder's ``validation.json`` has it, holds the captured fraction of the
+luminaire's forward power (``acqlab_captured_power_fraction``; see :mod:`.coverage`).
+
 One strength control: the empty's custom property ``acqlab_strength`` (1 = the measured
 power); every light's ``energy`` follows it through a driver.
 
@@ -49,10 +54,13 @@ from mathutils import Matrix, Vector
 from ....engine.errors import BadInput
 from ....engine.rigs.light_source.model_reader import read_light_index
 from ...lab_objects import lab_collection
+from . import coverage
 
 GOBO_GROUP = "AcqLab Gobo Projection"
 STRENGTH_PROP = "acqlab_strength"
 MODE_PROP = "acqlab_light_mode"
+NOTE_PROP = "acqlab_note"
+FRACTION_PROP = "acqlab_captured_power_fraction"
 MM_PER_M = 1000.0
 FOUR_PI = 4.0 * math.pi
 # Cycles' IES Texture: Fac = candela / (18 π²) per W of the light's power (bpy 5.0.1, measured).
@@ -264,6 +272,18 @@ def import_light(
     )
     empty[MODE_PROP] = mode
     empty["acqlab_model_dir"] = str(model.model_dir)
+    # The light is clipped to the measured cone (grid → M): say so on the object itself.
+    empty[NOTE_PROP] = coverage.CONE_NOTE
+    empty.id_properties_ui(NOTE_PROP).update(description=coverage.CONE_NOTE)
+    fraction = coverage.fraction_property(coverage.captured_power_fraction(model.model_dir))
+    if fraction is not None:
+        empty[FRACTION_PROP] = fraction
+        empty.id_properties_ui(FRACTION_PROP).update(
+            min=0.0,
+            max=1.0,
+            description="Fraction of the luminaire's forward power inside the measured cone "
+            "(validation.json; the smallest over the distances): the rest is not in this light",
+        )
     coll.objects.link(empty)
     group = ensure_gobo_group() if mode == "gobo" else None
     for spot in model.spots:

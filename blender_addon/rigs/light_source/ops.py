@@ -16,7 +16,7 @@ from ...ops import job_operator, preset_operator, report_problems
 from ...props import output_root
 from ...rig_template import rig_group
 from ...schema_props import prop_name
-from . import build_light, build_luminaire
+from . import build_light, build_luminaire, coverage
 
 KIND = "light_source"
 LUMINAIRE_GROUPS = ("luminaire", "known_answer_luminaire")
@@ -126,10 +126,16 @@ ACQLAB_OT_light_source_validate = job_operator(
 
 
 class ACQLAB_OT_light_source_import(Operator):
-    """Import a light-source model as a light-field light (textured spot lights)"""
+    """Import a light-source model as a light-field light (textured spot lights). It is lit only
+    inside the measured cone: the spots carry only the light that crossed the filter grid and
+    reached the measurement plane M"""
 
     bl_idname = "acqlab.light_source_import"
     bl_label = "Import Light"
+    bl_description = (
+        "Import a light-source model as a light-field light (textured spot lights). "
+        + coverage.CONE_NOTE
+    )
     bl_options = {"REGISTER", "UNDO"}
 
     directory: StringProperty(
@@ -141,9 +147,7 @@ class ACQLAB_OT_light_source_import(Operator):
 
     def execute(self, context):
         group = rig_group(context, KIND)
-        folder = self.directory or group.model_dir
-        if not folder and group.run_dir:
-            folder = str(Path(group.run_dir) / "model")
+        folder = self.directory or coverage.default_model_folder(group)
         if not folder:
             self.report({"ERROR"}, "no model folder: choose one, or Reconstruct first")
             return {"CANCELLED"}
@@ -162,7 +166,11 @@ class ACQLAB_OT_light_source_import(Operator):
             return {"CANCELLED"}
         group.light_object = empty
         n = len(build_light.light_parts(empty)["spot"])
-        self.report({"INFO"}, f"{empty.name}: {n} spot light(s)")
+        share = coverage.fraction_text(coverage.captured_power_fraction(empty["acqlab_model_dir"]))
+        extra = f"; {share.lower()}" if share else ""
+        self.report(
+            {"INFO"}, f"{empty.name}: {n} spot light(s), lit only inside the measured cone{extra}"
+        )
         return {"FINISHED"}
 
 

@@ -5,10 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import bpy
 from bpy.types import Panel
 
 from ....engine.rigs.light_source.presets import PRESETS
 from ...rig_template import RigPanel, draw_jobs, draw_preset_buttons, draw_table, rig_group
+from . import coverage
 
 KIND = "light_source"
 TABLE_ICONS = (
@@ -28,6 +30,24 @@ def is_eevee(scene) -> bool:
     return scene.render.engine.startswith("BLENDER_EEVEE")
 
 
+def coverage_folder(group) -> str:
+    """The model folder the coverage note reads: the one Import Light would take, else the
+    folder of the last imported light."""
+    folder = coverage.default_model_folder(group)
+    if not folder and group.light_object is not None:
+        folder = str(group.light_object.get("acqlab_model_dir", ""))
+    return bpy.path.abspath(folder) if folder else ""
+
+
+def draw_coverage(layout, group) -> None:
+    """The light is clipped to the measured cone; its captured power fraction, where known."""
+    col = layout.column(align=True)
+    col.label(text=coverage.CONE_LABEL, icon="INFO")
+    share = coverage.fraction_text(coverage.captured_power_fraction(coverage_folder(group)))
+    if share:
+        col.label(text=share)
+
+
 def draw_import(layout, context, group) -> None:
     box = layout.box()
     box.label(text="Import", icon="IMPORT")
@@ -42,6 +62,7 @@ def draw_import(layout, context, group) -> None:
         warn.label(text="use Plain spots here, or render with Cycles")
         if group.import_mode == "gobo":
             warn.prop(group, "import_mode", text="Import as")
+    draw_coverage(box, group)
     box.operator("acqlab.light_source_import", icon="LIGHT")
     if group.light_object is not None:
         box.label(text=group.light_object.name, icon="EMPTY_AXIS")

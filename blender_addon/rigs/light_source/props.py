@@ -11,7 +11,8 @@ MODE_ITEMS = [
         "gobo",
         "Textured spots (Cycles)",
         "One spot light per filter centre projecting its gobo "
-        "through a light node tree (eq. 6.13); Cycles only",
+        "through a light node tree (eq. 6.13); Cycles only. Lit only inside the measured cone "
+        "(the light that crossed the filter grid and reached M)",
     ),
     (
         "plain",
@@ -45,7 +46,8 @@ EXTRA_PROPS = {
     ),
     "model_dir": StringProperty(
         name="Model folder",
-        description="Light-source model folder to import (default: the last run's model/)",
+        description="Light-source model folder to import (default: the last run's model/); "
+        "its validation.json, if any, gives the captured fraction of the forward power",
         subtype="DIR_PATH",
         default="",
     ),
