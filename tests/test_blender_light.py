@@ -9,6 +9,12 @@ folder (``BLENDER_USER_RESOURCES``) installs the extension zip, then:
   denoiser, pixel filter 0.01, light threshold 0) and compares E = π L / ρ with the engine's
   reconstruction ``lf.irradiance_at_points`` (relative RMS ≤ 5 %);
 - renders the far-field IES light (non-zero);
+- renders the same light on the plane at 0.25, 0.75 and 3 m (the lit square of every gobo,
+  32², 1024 spp, seeds 1 and 2) and compares it with the engine's spot sum at that distance
+  (``direct.direct_irradiance``, eq. 6.13: what the lights compute): relative RMS, power
+  ratio and Cycles' own noise per distance (``cycles_distances``, printed by the test);
+- draws the panel with the light clipped to the measured cone: the note beside Import, the
+  captured power fraction from ``validation.json`` only where it has one (``panel_cone_note``);
 - draws the panel with the recording layout of ``blender_helpers.py``, under Cycles and
   EEVEE (the EEVEE message), and imports the plain-spot stand-in;
 - exports a small collection (an emissive quad and a mirror) to a luminaire file and checks it
@@ -90,7 +96,8 @@ if "pytest" in sys.modules:
             print(
                 f"  {key:>5} mm: rel RMS {r['rel_rms']:.4f} (noise-corrected "
                 f"{r['rel_rms_noise_corrected']:.4f}), power ratio {r['power_ratio']:.5f}, "
-                f"Cycles noise {r['cycles_noise_rel_rms']:.4f}, spot sum vs exact "
+                f"Cycles noise {r['cycles_noise_rel_rms']:.4f}, mirrored "
+                f"{r['rel_rms_if_mirrored']:.3f}, spot sum vs exact "
                 f"{r['spot_sum_vs_exact_rel_rms']:.4f}, {r['render_s']:.1f} s"
             )
         assert sorted(rows, key=float) == [f"{z * 1000:g}" for z in DISTANCES_M]
@@ -423,6 +430,7 @@ def phase(zip_path: str, work: str) -> None:
                 "distance_m": z,
                 "plane_half_m": half,
                 "rel_rms": rel(e[0], ref),
+                "rel_rms_if_mirrored": rel(e[0][:, ::-1], ref),  # what a mirrored light scores
                 "rel_rms_two_seeds": rms_both,
                 "cycles_noise_rel_rms": noise,
                 # what is left of the two-seed error once their noise (σ²/2) is taken out
