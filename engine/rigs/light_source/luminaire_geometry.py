@@ -114,3 +114,14 @@ def rig_offset(rig: dict) -> np.ndarray:
     """The luminaire's frame in the light-field frame: ``(offset_x, offset_y, −distance)`` mm."""
     lum = rig["luminaire"]
     return np.array([lum["offset_x_mm"], lum["offset_y_mm"], -lum["distance_mm"]], float)
+
+
+def sensor_follows_filter(rig: dict) -> bool:
+    """Whether each view has its own sensor, centred behind its filter (Setup A, §6.5.1).
+
+    Setup A is a camera whose lens is replaced by the filter; the camera, filter and sensor
+    together, "has to be positioned at the vertices of a regular grid within the sampling
+    plane S", so view ``(m, n)`` records M moved by the filter centre ``(u_m, v_n)``. Setup B
+    keeps one screen M for all views.
+    """
+    return rig["setup"]["type"] == "A"

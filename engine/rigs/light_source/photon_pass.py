@@ -4,7 +4,9 @@ The measurement shortcut of the rig (``docs/light-source.md``, "The photon pass"
 from :class:`photon_transport.Photons` that leave the luminaire towards +z cross S; outside
 the filters' supports the board absorbs them, otherwise each is box-splatted into the pixel of
 M it reaches for *every* filter position whose support holds its crossing, weighted by that
-filter's transmittance (eq. 6.3 with ``Φ'_mn``; the ± films of §6.4.1 for bellq).
+filter's transmittance (eq. 6.3 with ``Φ'_mn``; the ± films of §6.4.1 for bellq). Setup A
+(§6.5.1) moves the camera — filter and sensor together — to each grid vertex: there a photon
+lands on view ``(m, n)``'s own sensor, M moved by the filter centre ``(u_m, v_n)``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
 from .bases import FilterBasis1D, FilterGrid, film_scale
-from .luminaire_geometry import rig_offset
+from .luminaire_geometry import rig_offset, sensor_follows_filter
 from .luminaires import scale_to_power, validate_luminaire
 from .photon_transport import MAX_DEPTH, Photons
 from .profiles import filter_profile
@@ -44,11 +46,21 @@ def _support(basis: FilterBasis1D) -> tuple[float, float]:
     return float(c[0] - half), float(c[-1] + half)
 
 
+def _sensor_pixel(x: np.ndarray, lo: float, pitch: float, count: int):
+    """Pixel index along one axis of a sensor starting at ``lo`` (clipped) and the in-range mask."""
+    f = np.floor((x - lo) / pitch)
+    inside = (f >= 0) & (f < count)
+    return np.clip(f, 0, count - 1).astype(np.intp), inside
+
+
 class _Splat:
     """Histograms of the photons' filtered power on M, per filter position and film part."""
 
-    def __init__(self, grid: FilterGrid, plane: MeasurementPlane, one_colour: bool) -> None:
+    def __init__(
+        self, grid: FilterGrid, plane: MeasurementPlane, one_colour: bool, follows: bool = False
+    ) -> None:
         self.grid, self.plane, self.one_colour = grid, plane, one_colour
+        self.follows = follows  # Setup A: view mn's sensor is M moved to (u_m, v_n)
         nu, nv = grid.shape
         ns, nt = plane.shape
         self.npix = ns * nt
@@ -72,14 +84,24 @@ class _Splat:
         v = o[:, 1] + tz * dr_[:, 1]
         s = u + dr_[:, 0] / dr_[:, 2] * d
         t = v + dr_[:, 1] / dr_[:, 2] * d
-        i, j, inside = self.plane.pixel_index(s, t)
-        inside &= (u > self.u_lo) & (u < self.u_hi) & (v > self.v_lo) & (v < self.v_hi)
-        u, v, w, pix = u[inside], v[inside], w[inside], (i * nt + j)[inside]
+        inside = (u > self.u_lo) & (u < self.u_hi) & (v > self.v_lo) & (v < self.v_hi)
+        if not self.follows:  # one M for every view
+            i, j, on_m = self.plane.pixel_index(s, t)
+            inside &= on_m
+            pix = (i * nt + j)[inside][:, None, None]
+        u, v, s, t, w = u[inside], v[inside], s[inside], t[inside], w[inside]
         iu, fu = _axis_weights(self.grid.u, u)
         iv, fv = _axis_weights(self.grid.v, v)
+        if self.follows:  # each view's own sensor, centred behind its filter (§6.5.1)
+            s0, _, t0, _ = self.plane.extent
+            ds, dt = self.plane.pixel_size
+            ns = self.plane.shape[0]
+            pi, ok_u = _sensor_pixel(s[:, None] - self.grid.u.centres[iu], s0, ds, ns)
+            pj, ok_v = _sensor_pixel(t[:, None] - self.grid.v.centres[iv], t0, dt, nt)
+            fu, fv = fu * ok_u, fv * ok_v
+            pix = (pi * nt)[:, :, None] + pj[:, None, :]
         f2 = (fu[:, :, None] * fv[:, None, :]).reshape(len(u), -1)
-        flat = ((iu * nv)[:, :, None] + iv[:, None, :]).reshape(len(u), -1) * self.npix
-        flat += pix[:, None]
+        flat = (((iu * nv)[:, :, None] + iv[:, None, :]) * self.npix + pix).reshape(len(u), -1)
         wm = w.mean(axis=1)[:, None] * f2
         n2 = self.nviews * self.npix
         self.acc2 += np.bincount(flat.ravel(), weights=(wm * wm).ravel(), minlength=n2)
@@ -140,8 +162,10 @@ def photon_pass(
 
     Each crossing ``(u, v)`` of S inside the support of filter ``F_mn``
     (:meth:`FilterGrid.filter_transmittance`) adds ``P·F_mn(u, v)/A_pixel`` to the pixel of M
-    it reaches. Board back-scatter and screen inter-reflection are left out
-    (``docs/light-source.md``, "What the shortcut leaves out").
+    it reaches — for Setup A (:func:`luminaire_geometry.sensor_follows_filter`) the pixel of
+    view ``(m, n)``'s own sensor, ``plane`` moved by ``(u_m, v_n)``. Board back-scatter and
+    screen inter-reflection are left out (``docs/light-source.md``, "What the shortcut leaves
+    out").
 
     Parameters
     ----------
@@ -152,7 +176,8 @@ def photon_pass(
     grid : FilterGrid
         ``bases.make_grid(filter.basis, filter.width_mm, (views_u, views_v))``.
     plane : MeasurementPlane
-        M (``MeasurementPlane.centred(d, (w, h), (res, res))``).
+        M (``MeasurementPlane.centred(d, (w, h), (res, res))``); for Setup A the sensor of a
+        camera on the axis, moved to each filter centre.
     rng : numpy.random.Generator
         All randomness; the same generator state gives identical arrays.
     progress, cancelled : callable, optional
@@ -180,7 +205,7 @@ def photon_pass(
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
     n_total = int(photons if photons is not None else rig["simulation"]["photons"])
     tracer = Photons(mi, desc, rig_offset(rig), max_depth)
-    splat = _Splat(grid, plane, tracer.one_colour)
+    splat = _Splat(grid, plane, tracer.one_colour, sensor_follows_filter(rig))
     crossed = np.zeros(3)
     lost = 0.0
     done = 0

@@ -89,6 +89,13 @@ class MeasurementPlane:
         e = self.t_edges
         return 0.5 * (e[:-1] + e[1:])
 
+    def shifted(self, ds: float, dt: float) -> MeasurementPlane:
+        """The same pixel grid moved by ``(ds, dt)`` mm in its plane (Setup A's sensor, §6.5.1)."""
+        s0, s1, t0, t1 = self.extent
+        return MeasurementPlane(
+            self.distance, (s0 + ds, s1 + ds, t0 + dt, t1 + dt), (self.shape[0], self.shape[1])
+        )
+
     def pixel_index(
         self, s: np.ndarray, t: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -131,6 +138,7 @@ def axis_kernel(
     alpha: float,
     beta: float,
     interp: str = "bilinear",
+    offsets: np.ndarray | None = None,
 ) -> np.ndarray:
     """Exact 1D projection kernel of the filters onto a pixel row of M.
 
@@ -152,6 +160,9 @@ def axis_kernel(
         Target coordinates.
     alpha, beta : float
     interp : {"bilinear", "box"}
+    offsets : numpy.ndarray, shape (count,), optional
+        Where filter ``m``'s pixel row lies: ``edges + offsets[m]`` (Setup A, whose sensor
+        moves with the filter, :attr:`LightField.sensor_offsets`); default: all at ``edges``.
 
     Returns
     -------
@@ -162,18 +173,21 @@ def axis_kernel(
     x = np.asarray(x, dtype=np.float64)
     edges = np.asarray(edges, dtype=np.float64)
     pitch = (edges[-1] - edges[0]) / (edges.size - 1)
+    off = np.zeros(basis.count) if offsets is None else np.asarray(offsets, dtype=np.float64)
     if abs(beta) < 1e-12:
-        s = alpha * x
+        # s = α·x whatever u: the rows of the filters differ only by their offsets
+        s = alpha * x[None, :, None] - off[:, None, None]  # (count, n_x, 1)
         if interp == "box":
-            w = ((s[:, None] >= edges[None, :-1]) & (s[:, None] < edges[None, 1:])).astype(float)
+            w = ((s >= edges[None, None, :-1]) & (s < edges[None, None, 1:])).astype(float)
         else:
             centres = 0.5 * (edges[:-1] + edges[1:])
-            w = np.maximum(1.0 - np.abs(s[:, None] - centres[None, :]) / pitch, 0.0)
+            w = np.maximum(1.0 - np.abs(s - centres[None, None, :]) / pitch, 0.0)
         # ∫ Φ_m du / h = 1 for every filter
-        return np.broadcast_to(w, (basis.count, *w.shape)).copy()
+        return w
     p = profile(basis.kind)
-    ub = (edges[None, :] - alpha * x[:, None]) / beta  # (n_x, n_pix + 1): u of each edge
-    loc = (ub[None, :, :] - basis.centres[:, None, None]) / basis.spacing
+    # u of each pixel edge of filter m's row: (count, n_x, n_pix + 1)
+    ub = (edges[None, None, :] + off[:, None, None] - alpha * x[None, :, None]) / beta
+    loc = (ub - basis.centres[:, None, None]) / basis.spacing
     if interp == "box":
         cum = p.integral(loc)  # (count, n_x, n_pix + 1)
     else:
@@ -202,11 +216,17 @@ class LightField:
         The measurement plane M.
     images : numpy.ndarray, shape (nu, nv, n_s, n_t) or (nu, nv, n_s, n_t, C)
         Dual-filtered images ``D_mn`` in W/m² (module docstring).
+    sensor_follows_filter : bool
+        ``False`` (Setup B): every view was recorded on the one plane M. ``True`` (Setup A,
+        §6.5.1: the camera, filter and sensor together, moves to each grid vertex): view
+        ``(m, n)`` was recorded on M shifted by the filter centre ``(u_m, v_n)``
+        (:meth:`view_plane`); ``plane`` is then the sensor of a camera centred on the axis.
     """
 
     grid: FilterGrid
     plane: MeasurementPlane
     images: np.ndarray
+    sensor_follows_filter: bool = False
 
     def __post_init__(self) -> None:
         self.images = np.asarray(self.images, dtype=np.float64)
@@ -221,6 +241,7 @@ class LightField:
         plane: MeasurementPlane,
         raw: np.ndarray,
         pad: int | None = None,
+        sensor_follows_filter: bool = False,
     ) -> LightField:
         """Build from images measured through the physical filters (applies the dual, §6.4).
 
@@ -235,6 +256,8 @@ class LightField:
             Zero-padding of the grid before the dual is applied (bspline boundary handling,
             :mod:`bases`); default :data:`bases.BSPLINE_PAD` for bspline, 0 for bellq (its dual
             is local, padding changes nothing). The light field's grid is the padded grid.
+        sensor_follows_filter : bool
+            Setup A: each view on its own sensor, centred behind its filter (class doc).
 
         Returns
         -------
@@ -244,7 +267,7 @@ class LightField:
             pad = BSPLINE_PAD if grid.kind == "bspline" else 0
         if pad:
             grid, raw = grid.padded(pad), pad_measurements(raw, pad)
-        return cls(grid, plane, grid.apply_dual(raw))
+        return cls(grid, plane, grid.apply_dual(raw), bool(sensor_follows_filter))
 
     # -------------------------------------------------------------------------------------
     @property
@@ -264,6 +287,22 @@ class LightField:
         """``d`` in mm."""
         return self.plane.distance
 
+    @property
+    def sensor_offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """Shift ``(Δs_m, Δt_n)`` in mm of each view's M from :attr:`plane`, shapes (nu,), (nv,):
+        the filter centres when the sensor follows the filter (Setup A), else zeros."""
+        g = self.grid
+        if self.sensor_follows_filter:
+            return np.asarray(g.u.centres, float), np.asarray(g.v.centres, float)
+        return np.zeros(g.u.count), np.zeros(g.v.count)
+
+    def view_plane(self, m: int, n: int) -> MeasurementPlane:
+        """The measurement plane of view ``(m, n)``: :attr:`plane`, moved with the sensor."""
+        du, dv = self.sensor_offsets
+        if not self.sensor_follows_filter:
+            return self.plane
+        return self.plane.shifted(float(du[m]), float(dv[n]))
+
     def total_power(self) -> np.ndarray | float:
         """Total emitted power in W: ``∫ L̃ cos²θ/R² du dv ds dt`` (eq. 6.9) = ``Σ D·A_pixel``."""
         p = self._images5().sum(axis=(0, 1, 2, 3)) * self.plane.pixel_area_m2
@@ -273,8 +312,9 @@ class LightField:
         """``D'_mn = D_mn/g(u_m, v_n, s, t)`` (§6.3.3), in W/m²·mm², shape of :attr:`images`."""
         d = self.distance
         cu, cv = self.grid.u.centres, self.grid.v.centres
-        ds = self.plane.s_centres[None, :] - cu[:, None]  # (nu, ns)
-        dt = self.plane.t_centres[None, :] - cv[:, None]  # (nv, nt)
+        ou, ov = self.sensor_offsets
+        ds = self.plane.s_centres[None, :] + (ou - cu)[:, None]  # (nu, ns)
+        dt = self.plane.t_centres[None, :] + (ov - cv)[:, None]  # (nv, nt)
         r2 = ds[:, None, :, None] ** 2 + dt[None, :, None, :] ** 2 + d * d
         inv_g = r2 * r2 / (d * d)
         return self.images * inv_g.reshape(inv_g.shape + (1,) * len(self.channel_shape))
@@ -291,6 +331,9 @@ class LightField:
     ) -> np.ndarray:
         """``D_mn(s, t)`` for index arrays m, n and points s, t (all same shape) → (…, C)."""
         pl = self.plane
+        if self.sensor_follows_filter:  # into the coordinates of view (m, n)'s own sensor
+            ou, ov = self.sensor_offsets
+            s, t = s - ou[m], t - ov[n]
         if interp == "box":
             i, j, inside = pl.pixel_index(s, t)
             return images5[m, n, i, j] * inside[..., None]
@@ -426,8 +469,10 @@ class LightField:
             raise ValueError("the receiving plane must lie in front of S (z > 0)")
         d = self.distance
         a = d / z
-        ku = axis_kernel(self.grid.u, self.plane.s_edges, np.asarray(x, float), a, 1 - a, interp)
-        kv = axis_kernel(self.grid.v, self.plane.t_edges, np.asarray(y, float), a, 1 - a, interp)
+        ou, ov = self.sensor_offsets
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        ku = axis_kernel(self.grid.u, self.plane.s_edges, x, a, 1 - a, interp, ou)
+        kv = axis_kernel(self.grid.v, self.plane.t_edges, y, a, 1 - a, interp, ov)
         return self._finish(a * a * _contract(self._images5(), ku, kv))
 
     def quadrature_nodes(self, per_half_cell: int = 2) -> tuple[np.ndarray, ...]:
@@ -528,6 +573,7 @@ def save_light_field(path: str | Path, lf: LightField) -> Path:
         offset=np.array([g.u.offset, g.v.offset]),
         distance=np.array(pl.distance),
         extent=np.array(pl.extent),
+        sensor_follows_filter=np.array(lf.sensor_follows_filter),
         images=lf.images,
     )
     return path
@@ -548,7 +594,9 @@ def load_light_field(path: str | Path) -> LightField:
         plane = MeasurementPlane(
             float(z["distance"]), tuple(float(e) for e in z["extent"]), images.shape[2:4]
         )
-    return LightField(grid, plane, images)
+        # files written before Setup A's moving sensor have one plane M for all views
+        follows = bool(z["sensor_follows_filter"]) if "sensor_follows_filter" in z.files else False
+    return LightField(grid, plane, images, follows)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -22,7 +22,12 @@ from ...errors import BadInput
 from ...sim.runtime import mitsuba
 from ...units import M2_TO_MM2
 from .bases import FilterGrid, film_scale, make_grid
-from .luminaire_geometry import LuminaireGeometry, luminaire_geometry, rig_offset
+from .luminaire_geometry import (
+    LuminaireGeometry,
+    luminaire_geometry,
+    rig_offset,
+    sensor_follows_filter,
+)
 from .luminaires import scale_to_power, validate_luminaire
 from .profiles import filter_profile
 from .reconstruction import MeasurementPlane
@@ -135,8 +140,11 @@ def _white(albedo: float) -> dict:
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [albedo] * 3}}
 
 
-def _plane_camera(z: float, w: float, h: float, res: tuple[int, int]):
-    """An on-axis pinhole camera halfway between S and the plane ``z``, framing ``w × h`` mm.
+def _plane_camera(
+    z: float, w: float, h: float, res: tuple[int, int], centre: tuple[float, float] = (0.0, 0.0)
+):
+    """A pinhole camera halfway between S and the plane ``z``, framing ``w × h`` mm around
+    ``centre`` (on the axis by default), looking along +z.
 
     Mitsuba's ``orthographic`` sensor cannot receive particle-tracer splats (no
     ``sample_direction``). A perspective camera whose axis is the plane's normal maps the plane
@@ -146,9 +154,10 @@ def _plane_camera(z: float, w: float, h: float, res: tuple[int, int]):
     """
     dist = 0.5 * z
     f = 0.5 * res[0] * dist / (0.5 * w)
+    cx, cy = float(centre[0]), float(centre[1])
     cam = cam_mod.look_at_camera(
-        np.array([0.0, 0.0, z - dist]),
-        np.array([0.0, 0.0, z]),
+        np.array([cx, cy, z - dist]),
+        np.array([cx, cy, z]),
         np.array([0.0, 1.0, 0.0]),
         int(res[0]),
         int(res[1]),
@@ -207,6 +216,8 @@ def _board_with_film(mi, rig: dict, geom, grid: FilterGrid, m: int, n: int, film
     half_plane = 0.5 * float(np.hypot(float(setup["width_mm"]), float(setup["height_mm"])))
     hu, hv = 0.5 * grid.u.acquisition_width, 0.5 * grid.v.acquisition_width
     cu, cv = float(grid.u.centres[m]), float(grid.v.centres[n])
+    if sensor_follows_filter(rig):  # Setup A: the sensor sits behind the filter, off the axis
+        half_plane += float(np.hypot(cu, cv))
     b = max(_board_half(geom, half_plane, d), abs(cu) + hu + 1, abs(cv) + hv + 1)
     x0, x1, y0, y1 = cu - hu, cu + hu, cv - hv, cv + hv
     return {
@@ -219,19 +230,22 @@ def _board_with_film(mi, rig: dict, geom, grid: FilterGrid, m: int, n: int, film
 
 
 def _render_setup_a(mi, scene: dict, rig: dict, plane: MeasurementPlane, spp: int, seed: int):
-    """Setup A (§6.5.1): a white Lambertian M seen from the front; ``E = π·L``."""
+    """Setup A (§6.5.1): a white Lambertian M seen from the front; ``E = π·L``. ``plane`` is
+    the view's own sensor (centred behind its filter)."""
     setup = rig["setup"]
     d, w_m, h_m = (float(setup[k]) for k in ("distance_mm", "width_mm", "height_mm"))
     res = int(rig["filter"]["resolution"])
-    scene["screen"] = _rectangle(mi, 0.0, 0.0, d, w_m / 2, h_m / 2, _white(1.0), True)
+    s0, s1, t0, t1 = plane.extent
+    c = (0.5 * (s0 + s1), 0.5 * (t0 + t1))
+    scene["screen"] = _rectangle(mi, c[0], c[1], d, w_m / 2, h_m / 2, _white(1.0), True)
     if abs(w_m / h_m - 1.0) < 1e-9:
-        cam = _plane_camera(d, w_m, h_m, (res, res))
+        cam = _plane_camera(d, w_m, h_m, (res, res), c)
         cam_img = _render(mi, {**scene, "sensor": cam.mitsuba_sensor(mi, spp)}, seed, spp)
         return math.pi * np.swapaxes(cam_img, 0, 1), cam_img
     # non-square M: a square-pixel camera image, rectified onto M's pixels
     ny = 2 * res
     nx = max(1, round(ny * w_m / h_m))
-    cam = _plane_camera(d, w_m, w_m * ny / nx, (nx, ny))
+    cam = _plane_camera(d, w_m, w_m * ny / nx, (nx, ny), c)
     cam_img = _render(mi, {**scene, "sensor": cam.mitsuba_sensor(mi, spp)}, seed, spp)
     return math.pi * cam_mod.rectify_to_plane(cam_img, cam, plane), cam_img
 
@@ -270,7 +284,8 @@ def reference_position_render(
 
     The luminaire, the film (:func:`_film_bsdf`) in an opaque black board, and the screen of
     Setup B seen by :func:`engine.camera.setup_b_camera` (rectified onto M, ``E = π·L/ρ``) or
-    Setup A's white M seen from the front (``E = π·L``).
+    Setup A's white M — the view's own sensor, centred behind the filter (§6.5.1) — seen from
+    the front (``E = π·L``).
 
     Parameters
     ----------
@@ -308,6 +323,8 @@ def reference_position_render(
         (float(setup["width_mm"]), float(setup["height_mm"])),
         (res, res),
     )
+    if sensor_follows_filter(rig):
+        plane = plane.shifted(float(grid.u.centres[m]), float(grid.v.centres[n]))
     film = _film_bsdf(mi, grid, part, film_resolution)
     with tempfile.TemporaryDirectory(prefix="acqlab_lum_") as tmp:
         scene = {

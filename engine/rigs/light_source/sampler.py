@@ -176,6 +176,7 @@ class PhotonTable:
     channels: int = 0  # 0: monochrome (power (n,)), else C (power (n, C))
     renormalise: bool = False
     interp: str = "bilinear"  # filter on M the photons sample: "bilinear" (hat) or "box"
+    sensor_follows_filter: bool = False  # Setup A: view mn's M is centred on (u_m, v_n)
 
     # -------------------------------------------------------------------------------------
     @property
@@ -266,6 +267,9 @@ class PhotonTable:
             else:
                 dst *= f32(pitch)
                 dst += f32(lo)
+        if self.sensor_follows_filter:  # Setup A: into view mn's own sensor
+            dx += m.astype(np.float32) * f32(hu) + f32(self.first_centre[0])
+            dy += nn.astype(np.float32) * f32(hv) + f32(self.first_centre[1])
         dx -= u
         dy -= v
         np.multiply(dx, dx, out=z)
@@ -371,6 +375,7 @@ class PhotonTable:
             "channels": self.channels,
             "renormalise": self.renormalise,
             "interp": self.interp,
+            "sensor_follows_filter": self.sensor_follows_filter,
         }
         arrays = {
             "meta": np.array(json.dumps(meta)),
@@ -411,6 +416,7 @@ class PhotonTable:
                 channels=int(meta["channels"]),
                 renormalise=bool(meta["renormalise"]),
                 interp=str(meta["interp"]),
+                sensor_follows_filter=bool(meta.get("sensor_follows_filter", False)),
             )
 
 
@@ -464,6 +470,11 @@ def build_photon_table(
     if interp not in ("bilinear", "box"):
         raise ValueError("interp must be 'bilinear' or 'box'")
     if strategy == "cell":
+        if lf.sensor_follows_filter:
+            raise ValueError(
+                "strategy 'cell' needs one plane M for all views (Setup B): a cell mixes "
+                "the views' pixels k, which Setup A's moving sensor puts at different places"
+            )
         interp = "box"
     g, pl = lf.grid, lf.plane
     nu, nv = g.shape
@@ -526,6 +537,7 @@ def build_photon_table(
         channels=int(nch) if lf.channel_shape else 0,
         renormalise=bool(renormalise and clamp),
         interp=interp,
+        sensor_follows_filter=bool(lf.sensor_follows_filter),
     )
     if clamp and strategy == "cell":  # pointwise clamp: estimate what it removes
         n_pilot = 1 << 20
