@@ -81,7 +81,7 @@ def spot_gobo(lf: LightField, m: int, n: int) -> dict[str, object]:
         ``"cone_half_angle"`` (radians) covering the whole image; ``"power"`` (W) the power the
         spot emits through M (Σ I·dω over the pixels).
     """
-    g, pl = lf.grid, lf.plane
+    g, pl = lf.grid, lf.view_plane(m, n)  # Setup A: the view's own sensor
     d = lf.distance
     um, vn = float(g.u.centres[m]), float(g.v.centres[n])
     tx = (pl.s_centres - um) / d

@@ -61,8 +61,9 @@ def intensity_tangent_grid(
     tx = np.asarray(tx, dtype=np.float64)
     ty = np.asarray(ty, dtype=np.float64)
     d = lf.distance
-    ku = axis_kernel(lf.grid.u, lf.plane.s_edges, tx, d, 1.0, interp)
-    kv = axis_kernel(lf.grid.v, lf.plane.t_edges, ty, d, 1.0, interp)
+    ou, ov = lf.sensor_offsets  # Setup A: each view's sensor sits behind its filter
+    ku = axis_kernel(lf.grid.u, lf.plane.s_edges, tx, d, 1.0, interp, ou)
+    kv = axis_kernel(lf.grid.v, lf.plane.t_edges, ty, d, 1.0, interp, ov)
     out = _contract(lf._images5(), ku, kv)
     cos3 = (1.0 + tx[:, None] ** 2 + ty[None, :] ** 2) ** -1.5
     return lf._finish(out * (d * d / cos3 * MM2_TO_M2)[..., None])
@@ -72,6 +73,9 @@ def measured_tangent_range(lf: LightField) -> tuple[float, float, float, float]:
     """Range of direction tangents ``(tx0, tx1, ty0, ty1)`` whose rays can reach M."""
     (u0, u1), (v0, v1) = lf.grid.u.support(), lf.grid.v.support()
     s0, s1, t0, t1 = lf.plane.extent
+    if lf.sensor_follows_filter:  # Setup A: one filter's support in front of each sensor
+        r_u, r_v = 0.5 * lf.grid.u.reconstruction_width, 0.5 * lf.grid.v.reconstruction_width
+        (u0, u1), (v0, v1) = (-r_u, r_u), (-r_v, r_v)
     ds, dt = lf.plane.pixel_size  # the bilinear filter reaches half a pixel beyond M
     d = lf.distance
     return (
