@@ -111,6 +111,8 @@ def calibration(rig: dict) -> dict:
         "measurement_shape": [int(x) for x in plane.shape],
         "luminaire_position_mm": list(luminaire_position(rig)),
     }
+    if rig["setup"]["type"] == "A":  # §6.5.1: view (m, n)'s sensor is M moved to (u_m, v_n)
+        out["sensor_follows_filter"] = True
     if rig["setup"]["type"] == "B":
         from ...camera import setup_b_camera
 
@@ -242,6 +244,7 @@ def read_frames(capture, rig: dict) -> np.ndarray:
 
 def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
     from . import plots
+    from .luminaire_geometry import sensor_follows_filter
     from .luminaires import luminaire_diameter_mm
     from .model_io import write_light_model
     from .reconstruction import LightField, plot_geometric_error
@@ -250,7 +253,9 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
     progress.update(0.05, "reading frames")
     raw = read_frames(capture, rig)
     progress.update(0.3, "reconstruction (eq. 6.6)")
-    lf = LightField.from_measurements(make_grid(rig), make_plane(rig), raw)
+    lf = LightField.from_measurements(
+        make_grid(rig), make_plane(rig), raw, sensor_follows_filter=sensor_follows_filter(rig)
+    )
     root = capture.rig_root
     lum = load_rig_luminaire(rig, root)
     progress.update(0.5, "sampling table, gobos, far field")
