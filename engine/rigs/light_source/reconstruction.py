@@ -653,24 +653,74 @@ def geometric_relative_error(
     return (c4(near) - c4(far)) / c4(r * r)
 
 
+def geometric_error_curves(
+    lf: LightField | None = None,
+    ratios: tuple[float, ...] = (0.01, 0.02, 0.04),
+    theta_max_deg: float = 60.0,
+    support: str = "square",
+) -> dict:
+    """The data of fig. 6.3: ``E_r(θ₀)`` (per cent) for several width/distance ratios.
+
+    The width is that of the *reconstruction* filter ``Φ_ij`` (its support, over which eq. 6.7
+    holds the geometric term constant): 2h for bellq, 3h for bspline
+    (:attr:`bases.FilterBasis1D.reconstruction_width`) — for bellq half the acquisition
+    filter's width (table 6.3: 15 mm basis, 30 mm dual). Fig. 6.3's Setup B: 15 mm at 750 mm,
+    ``w/d = 0.02``.
+
+    Parameters
+    ----------
+    lf : LightField, optional
+        If given, its ratio ``w/d`` (the wider axis' reconstruction filter over ``d``) comes
+        first, followed by the thesis' 0.02; ``ratios`` is then ignored. The field-of-view
+        mark is then M's half-extent seen from a filter centre facing it (``atan(W/2d)``).
+    ratios : tuple of float
+        Values of ``w/d`` when no light field is given.
+    theta_max_deg : float
+        Largest angle.
+    support : {"square", "interval"}
+        As in :func:`geometric_relative_error`.
+
+    Returns
+    -------
+    dict
+        ``theta_deg`` (361,), ``curves`` {ratio: E_r in per cent}, ``field_of_view_deg``.
+    """
+    if lf is not None:
+        width = max(lf.grid.u.reconstruction_width, lf.grid.v.reconstruction_width)
+        ratios = (width / lf.distance, 0.02)
+        s0, s1, t0, t1 = lf.plane.extent
+        fov = math.degrees(math.atan(max(-s0, s1, -t0, t1) / lf.distance))
+    else:
+        fov = math.degrees(math.atan(600 / 750))  # setup B: the 1.2 m screen at 750 mm
+    th = np.linspace(0.0, math.radians(theta_max_deg), 361)
+    curves = {float(r): 100 * geometric_relative_error(th, r, support=support) for r in ratios}
+    return {"theta_deg": np.degrees(th), "curves": curves, "field_of_view_deg": fov}
+
+
 def plot_geometric_error(
     path: str | Path,
     ratios: tuple[float, ...] = (0.01, 0.02, 0.04),
     theta_max_deg: float = 60.0,
     support: str = "square",
+    lf: LightField | None = None,
 ) -> Path:
     """Plot ``E_r(θ₀)`` for several width/distance ratios (fig. 6.3) to a PNG/PDF file.
+
+    The curves are :func:`geometric_error_curves` (the reconstruction filter's width).
 
     Parameters
     ----------
     path : str or Path
         Output file (format from the suffix).
     ratios : tuple of float
-        Values of ``w/d``; 0.02 is setup B with the 15 mm reconstruction filter at 750 mm.
+        Values of ``w/d`` (reconstruction filter width over d); 0.02 is setup B with the 15 mm
+        reconstruction filter at 750 mm. Ignored when ``lf`` is given.
     theta_max_deg : float
         Largest angle plotted.
     support : {"square", "interval"}
         As in :func:`geometric_relative_error`.
+    lf : LightField, optional
+        Plot this light field's ratio (its reconstruction filter over its ``d``) and 0.02.
 
     Returns
     -------
@@ -678,20 +728,16 @@ def plot_geometric_error(
     """
     from ...plotting import pyplot, save_png
 
+    data = geometric_error_curves(lf, ratios, theta_max_deg, support)
     plt = pyplot()
-    th = np.linspace(0.0, math.radians(theta_max_deg), 361)
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for r in ratios:
-        ax.plot(
-            np.degrees(th),
-            100 * geometric_relative_error(th, r, support=support),
-            label=f"w/d = {r:g}",
-        )
+    for r, e_r in data["curves"].items():
+        ax.plot(data["theta_deg"], e_r, label=f"w/d = {r:.3g}")
     ax.axhline(4.0, color="0.5", lw=0.8, ls="--")
-    ax.axvline(math.degrees(math.atan(600 / 750)), color="0.5", lw=0.8, ls=":")
+    ax.axvline(data["field_of_view_deg"], color="0.5", lw=0.8, ls=":")
     ax.set_xlabel("θ₀ (degrees)")
     ax.set_ylabel("E_r (%)")
-    ax.set_title("Geometric term: relative error over the filter support")
+    ax.set_title("Geometric term: relative error over the reconstruction filter")
     ax.legend()
     fig.tight_layout()
     return save_png(fig, path, dpi=120)
