@@ -268,8 +268,8 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
     )
     (model_dir / "plots").mkdir(exist_ok=True)
     plots.plot_mosaic(lf, model_dir / "plots" / "mosaic.png", title=rig["name"])
-    w_over_d = rig["filter"]["width_mm"] / rig["setup"]["distance_mm"]
-    plot_geometric_error(model_dir / "plots" / "geometric_error.png", ratios=(w_over_d, 0.02))
+    # E_r over the reconstruction filter (§6.3.3), not the acquisition filter (bellq: 2x)
+    plot_geometric_error(model_dir / "plots" / "geometric_error.png", lf=lf)
     progress.update(1.0, "model written")
     return results
 
