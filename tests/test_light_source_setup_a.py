@@ -231,3 +231,16 @@ def test_setup_a_light_field_file_keeps_the_moving_sensor(small_disk_field, tmp_
     np.testing.assert_allclose(
         back.irradiance_parallel(200.0, x, x), lf.irradiance_parallel(200.0, x, x)
     )
+
+
+def test_setup_a_measured_cone_follows_the_sensors():
+    """The rays Setup A measures join each filter to the sensor behind it: at z = d they cover
+    the outer sensors, ``2·(max|c| + H/2)`` along the sensor's long side (27 mm)."""
+    from engine.rigs.light_source import reference_renders
+
+    rig = _rig(filter={"basis": "bellq", "width_mm": FILTER_MM, "views_u": 9, "views_v": 9})
+    c = 4 * FILTER_MM / 4  # outer centre of 9 views at a 2.5 mm spacing
+    assert reference_renders.measured_cone_size_mm(rig, D_MM) == pytest.approx(2 * (c + 13.5))
+    z = 3 * D_MM
+    want = 2 * (c + 13.5 * 3 + 0.5 * FILTER_MM * 2)
+    assert reference_renders.measured_cone_size_mm(rig, z) == pytest.approx(want)

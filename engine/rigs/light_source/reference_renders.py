@@ -403,7 +403,9 @@ def measured_cone_size_mm(rig: dict, distance: float) -> float:
     """Side (mm) of the square that M, seen through the filter grid, covers at ``distance``.
 
     The rays measured join the grid's total filter support on S (half-width ``U``) to M
-    (half-width ``W/2`` at ``d``); at ``z`` they cover ``|x| ≤ (W/2)·z/d + U·|1 − z/d|``.
+    (half-width ``W/2`` at ``d``); at ``z`` they cover ``|x| ≤ (W/2)·z/d + U·|1 − z/d|``. In
+    Setup A each filter (half-width ``a``, centre ``c``) has its own sensor behind it:
+    ``|x| ≤ max|c| + (W/2)·z/d + a·|1 − z/d|``.
     """
     f = rig["filter"]
     grid = make_grid(f["basis"], float(f["width_mm"]), (int(f["views_u"]), int(f["views_v"])))
@@ -414,6 +416,9 @@ def measured_cone_size_mm(rig: dict, distance: float) -> float:
         (grid.u, 0.5 * float(rig["setup"]["width_mm"])),
         (grid.v, 0.5 * float(rig["setup"]["height_mm"])),
     ):
-        big_u = float(np.max(np.abs(basis.centres))) + 0.5 * basis.acquisition_width
-        sides.append(2 * (half_m * a + big_u * abs(1 - a)))
+        c, half_f = float(np.max(np.abs(basis.centres))), 0.5 * basis.acquisition_width
+        if sensor_follows_filter(rig):
+            sides.append(2 * (c + half_m * a + half_f * abs(1 - a)))
+        else:
+            sides.append(2 * (half_m * a + (c + half_f) * abs(1 - a)))
     return float(max(sides))
