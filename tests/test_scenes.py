@@ -224,11 +224,14 @@ def test_light_setup_a_captures_only_a_small_part_of_the_light_field(tmp_root):
     b = _light("flashlight_bellq30", tmp_root)
     p_a = sum(a["validation"]["total_power_w"]) / 3
     p_b = sum(b["validation"]["total_power_w"]) / 3
-    assert p_a < 0.15 * p_b, (p_a, p_b)  # measured 0.0329-0.0331 W against 0.5754-0.5755 W
+    # measured (seed 27) 0.204 W against 0.5755 W; with one fixed sensor for all views (before
+    # each view had its own sensor, §6.5.1) it was 0.033 W
+    assert p_a < 0.5 * p_b, (p_a, p_b)
     assert not any(r["completely_measured"] for r in a["validation"]["planes"])
     assert all(r["completely_measured"] for r in b["validation"]["planes"])
-    # what A misses shows on the plane: 81 % error at 0.75 m against Setup B's 3.7-3.9 %
-    assert _planes(a)[750.0]["near_field_rel_rms"] > 5 * _planes(b)[750.0]["near_field_rel_rms"]
+    # what A misses shows on the plane: 21 % error at 0.75 m (seed 27; 81 % with the fixed
+    # sensor) against Setup B's 3.7-3.9 %
+    assert _planes(a)[750.0]["near_field_rel_rms"] > 3 * _planes(b)[750.0]["near_field_rel_rms"]
 
 
 def test_light_bike_light_needs_the_near_field_at_five_diameters(tmp_root):
