@@ -1,8 +1,9 @@
 """Rig-file tables of the filter/screen light-source rig (thesis ch. 6).
 
 Frames of the light-field frame (mm): the filter plane S is z = 0, the measurement plane M is
-z = ``setup.distance_mm``, light travels towards +z; the luminaire sits at
-z = −``luminaire.distance_mm`` (its own frame: emitting towards +z, centred on the axis).
+z = ``setup.distance_mm``, light travels towards +z; the luminaire's front (its own z = 0; it
+emits towards +z) sits at z = −``luminaire.distance_mm``, moved by the offsets across the axis.
+Validation distances are measured from the luminaire's front, not from S.
 """
 
 from __future__ import annotations
@@ -69,7 +70,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
             "B",
             choices=SETUPS,
             label="Setup",
-            doc="A: the filter replaces the camera lens, the sensor at distance d; "
+            doc="A (§6.5.1): the filter replaces the camera lens and the camera, filter and "
+            "sensor together, moves to each filter position: every view is recorded on its "
+            "own sensor (M) centred behind its filter, at distance d; "
             "B: the filter in an opaque board, a diffuse screen at d, a camera above.",
         ),
         "distance_mm": Field(
@@ -80,8 +83,23 @@ SCHEMA: dict[str, dict[str, Field]] = {
             label="Distance S–M",
             doc="Filter plane to measurement plane (table 6.2: A 55, B 750).",
         ),
-        "width_mm": Field("float", 1200.0, 1.0, 10000.0, label="Width of M"),
-        "height_mm": Field("float", 1200.0, 1.0, 10000.0, label="Height of M"),
+        "width_mm": Field(
+            "float",
+            1200.0,
+            1.0,
+            10000.0,
+            label="Width of M",
+            doc="Along u (table 6.2: A the 18 mm sensor, centred behind each filter; B the "
+            "1.2 m screen).",
+        ),
+        "height_mm": Field(
+            "float",
+            1200.0,
+            1.0,
+            10000.0,
+            label="Height of M",
+            doc="Along v (table 6.2: A the 27 mm sensor; B the 1.2 m screen).",
+        ),
         "screen_albedo": Field(
             "float",
             0.9,
@@ -128,7 +146,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
             16,
             8192,
             label="Camera width",
-            doc="Setup B: the camera above the screen (Setup A: the sensor is M).",
+            doc="Setup B: the camera above the screen (Setup A: each view's sensor is M, "
+            "centred behind its filter).",
             active_when=(("setup.type", ("B",)),),
         ),
         "height_px": Field(
@@ -197,7 +216,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
             10.0,
             1e5,
             label="Distances",
-            doc="Distances from the filter plane of the diffuse validation planes.",
+            doc="Distances of the diffuse validation planes from the luminaire's front (its "
+            "z = 0), not from the filter plane; each must exceed luminaire.distance_mm.",
             min_len=1,
             max_len=16,
         ),
@@ -207,7 +227,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
             0.0,
             1e5,
             label="Plane size",
-            doc="Side of the validation plane; 0 = the measured cone at that distance.",
+            doc="Side of the validation plane; 0 = the completely measured window at that "
+            "distance: the centred square every point of which the luminaire reaches only by "
+            "rays that were measured (through the filter grid onto M).",
         ),
         "resolution": Field("int", 128, 8, 2048, label="Validation resolution"),
         "truth_photons": Field(
