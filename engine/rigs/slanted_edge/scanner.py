@@ -32,6 +32,7 @@ from ...sim.meshes import triangle_mesh
 from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
 from .optics import apply_lens, lens_reach_px, speckle_pattern
 from .postprocess import apply_postprocess
+from .stripe import STRIPE_ESTIMATORS, stripe_rows
 from .target import Pose, target_mesh
 
 # Known-answer mode: the fine (sub-grid) ray-cast resolution is chosen so that the PSF spans at
@@ -50,12 +51,14 @@ _RAY_CHUNK = 4_000_000
 _LASER_WINDOW_SIGMAS = 6.0  # the projector covers +-6 sigma of the line profile, nothing beyond
 _TEXTURE_ROWS_PER_SIGMA = 8.0
 _MAX_TEXTURE_WIDTH = 16384
-_COM_REL_THRESHOLD = 0.1  # centre of mass over the pixels above 10 % of the column's maximum
 _DARK_THRESHOLD_SIGMAS = 6.0
 # Pixel-area integration: at 4 spp the multi-jittered sampler gave the lowest render noise of the
 # stripe position (0.012 mm rms vs 0.025 stratified/ldsampler, 0.046 independent, VI-910-like
 # geometry); from 16 spp on it is below 0.002 mm.
 _SAMPLER = "multijitter"
+# The film's reconstruction filter: the box integrates each pixel's area with equal weight (the
+# pixel aperture of the camera; tests swap it to show the MTF model notices).
+_PIXEL_FILTER = {"type": "box"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -379,73 +382,33 @@ def _laser_texture(t_y: float, rows: int, cols: int, sigma_theta: float) -> np.n
 def _peaks(
     dn: np.ndarray, estimator: str, dark_thr: float, half_window: int, sat_code: float
 ) -> np.ndarray:
-    """Sub-pixel stripe row per column (pixel-edge coordinates within ``dn``), NaN: no stripe.
+    """Sub-pixel stripe row per column: :func:`.stripe.stripe_rows` (the estimators of
+    :data:`.stripe.STRIPE_ESTIMATORS`, the dark threshold and the saturated run)."""
+    return stripe_rows(dn, estimator, dark_thr, half_window, sat_code)
 
-    Parameters
-    ----------
-    dn
-        (rows, cols) digital numbers of one stripe image.
-    estimator
-        ``center_of_mass``: centroid of ``(I - T)+`` over +-``half_window`` rows around the
-        maximum, ``T = max(dark_thr, 0.1 * max)``; ``gaussian``: 3-point log-parabola;
-        ``parabolic``: 3-point parabola. For the 3-point fits a saturated peak is located at the
-        middle of its saturated run.
-    dark_thr
-        Detection threshold (DN): columns whose maximum is below it have no stripe.
-    half_window
-        Half-width of the centre-of-mass window, and the longest saturated run accepted.
-    sat_code
-        The saturation code ``2^bits - 1``.
-    """
-    rows, cols = dn.shape
-    r = np.argmax(dn, axis=0)
-    ci = np.arange(cols)
-    peak = dn[r, ci]
-    ok = peak >= dark_thr
-    # Saturated run starting at the (first) maximum.
-    saturated = dn >= sat_code
-    run = np.zeros(cols, dtype=np.int64)
-    sat_peak = ok & saturated[r, ci]
-    if sat_peak.any():
-        below = np.arange(rows)[:, None] >= r[None, :]
-        not_sat_after = ~saturated & below
-        first_unsat = np.where(not_sat_after.any(axis=0), np.argmax(not_sat_after, axis=0), rows)
-        run = np.where(sat_peak, first_unsat - r, 0)
-        ok &= run <= 2 * half_window + 1
-    if estimator == "center_of_mass":
-        offs = np.arange(-half_window, half_window + 1)
-        idx = r[None, :] + offs[:, None]  # (2w + 1, cols)
-        inside = (idx >= 0) & (idx < rows)
-        vals = np.where(inside, dn[np.clip(idx, 0, rows - 1), ci[None, :]], 0.0)
-        thr = np.maximum(dark_thr, _COM_REL_THRESHOLD * peak)
-        wts = np.clip(vals - thr[None, :], 0.0, None)
-        total = wts.sum(axis=0)
-        ok &= total > 0.0
-        # A stripe cut by the image border has a biased centroid: no point.
-        ok &= ~((idx[0] < 0) & (dn[0] > thr)) & ~((idx[-1] >= rows) & (dn[-1] > thr))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            centre = (wts * idx).sum(axis=0) / total
-        row = centre + 0.5
-    elif estimator in ("gaussian", "parabolic"):
-        ok &= (r >= 1) & (r <= rows - 2)
-        rc = np.clip(r, 1, rows - 2)
-        a, b, c = dn[rc - 1, ci], dn[rc, ci], dn[rc + 1, ci]
-        if estimator == "gaussian":
-            a, b, c = (np.log(np.maximum(v, 0.5)) for v in (a, b, c))
-        denom = a - 2.0 * b + c
-        with np.errstate(invalid="ignore", divide="ignore"):
-            delta = np.where(denom < 0.0, 0.5 * (a - c) / denom, np.nan)
-        ok &= np.abs(delta) <= 1.0
-        row = rc + delta + 0.5
-        # Saturated plateau: its middle.
-        row = np.where(sat_peak, r + run / 2.0, row)
-        ok |= sat_peak & (run <= 2 * half_window + 1) & (peak >= dark_thr)
-    else:
-        raise BadInput(
-            f"scanner.peak_estimator = {estimator!r}: expected center_of_mass, gaussian or "
-            "parabolic"
-        )
-    return np.where(ok, row, np.nan)
+
+def lens_params(sc: dict) -> dict:
+    """The keyword arguments of :func:`.optics.apply_lens` from the rig's ``scanner`` table."""
+    return {
+        "psf": str(sc["lens_psf"]),
+        "pixel_pitch_um": float(sc["pixel_pitch_um"]),
+        "sigma_um": float(sc["lens_sigma_um"]),
+        "wavelength_nm": float(sc["laser_wavelength_nm"]),
+        "f_number": float(sc["f_number"]),
+    }
+
+
+def detection_params(sc: dict, geom: ScannerGeometry) -> tuple[float, int, float]:
+    """``(dark_thr, half_window, sat_code)`` of the stripe detection: 6 sigma of read and
+    quantisation noise (at least 2 DN), a window of 4 stripe sigmas + 1.5 rows, the top code."""
+    bits = int(sc["bit_depth"])
+    sat_code = float(2**bits - 1)
+    gain = sat_code / float(sc["full_well_e"])
+    sigma_dark = math.sqrt((float(sc["read_noise_e"]) * gain) ** 2 + 1.0 / 12.0)
+    dark_thr = max(2.0, _DARK_THRESHOLD_SIGMAS * sigma_dark)
+    sigma_px = float(sc["laser_sigma_mm"]) / geom.pixel_pitch_mm
+    half_window = int(max(2, math.ceil(4.0 * sigma_px + 1.5)))
+    return dark_thr, half_window, sat_code
 
 
 def scan_physical(
@@ -483,8 +446,8 @@ def scan_physical(
       for every position, drawn from ``rng``); Poisson shot noise; the well
       saturates at ``full_well_e``; Gaussian read noise ``read_noise_e``; quantisation to
       ``bit_depth`` bits (full well = the top code), clipped to the code range.
-    * Detection: per camera column the sub-pixel stripe row (``scanner.peak_estimator``, see
-      :func:`_peaks`); columns whose maximum is below the dark threshold, whose saturated run is
+    * Detection: per camera column the sub-pixel stripe row (``scanner.stripe_estimator``, see
+      :mod:`.stripe`); columns whose maximum is below the dark threshold, whose saturated run is
       longer than the centroid window, or whose fit fails are holes.
     * Triangulation: the camera ray through the column centre and the sub-pixel row is
       intersected with the position's laser plane.
@@ -512,25 +475,18 @@ def scan_physical(
     geom = ScannerGeometry.from_rig(rig)
     width, height, n_pos = geom.width, geom.height, geom.positions
     spp = int(sc["spp"])
-    estimator = str(sc["peak_estimator"])
-    if estimator not in ("center_of_mass", "gaussian", "parabolic"):
+    estimator = str(sc["stripe_estimator"])
+    if estimator not in STRIPE_ESTIMATORS:
         raise BadInput(
-            f"scanner.peak_estimator = {estimator!r}: expected center_of_mass, gaussian or "
-            "parabolic"
+            f"scanner.stripe_estimator = {estimator!r}: expected one of "
+            + ", ".join(STRIPE_ESTIMATORS)
         )
     full_well = float(sc["full_well_e"])
     exposure = float(sc["exposure"])
     read_noise = float(sc["read_noise_e"])
     speckle = float(sc["speckle_contrast"])
-    lens = {
-        "psf": str(sc["lens_psf"]),
-        "pixel_pitch_um": float(sc["pixel_pitch_um"]),
-        "sigma_um": float(sc["lens_sigma_um"]),
-        "wavelength_nm": float(sc["laser_wavelength_nm"]),
-        "f_number": float(sc["f_number"]),
-    }
-    bits = int(sc["bit_depth"])
-    sat_code = float(2**bits - 1)
+    lens = lens_params(sc)
+    dark_thr, half_window, sat_code = detection_params(sc, geom)
     gain = sat_code / full_well  # DN per electron
 
     vertices, faces = target_mesh(tg, pose)
@@ -564,8 +520,6 @@ def scan_physical(
     texture = _laser_texture(t_y, tex_rows, tex_cols, geom.sigma_theta)
 
     # Stripe width in pixels on a fronto-parallel target, detection window and band of rows.
-    sigma_px = float(sc["laser_sigma_mm"]) / geom.pixel_pitch_mm
-    half_window = int(max(2, math.ceil(4.0 * sigma_px + 1.5)))
     margin = half_window + 2 + lens_reach_px(**lens)  # the lens spreads light beyond the band
     rmin, rmax = _plane_row_range(geom, vertices, faces, thetas, half_window_angle)
     lit = np.isfinite(rmin) & (rmax >= 0.0) & (rmin <= height)
@@ -605,7 +559,7 @@ def scan_physical(
                     "type": "hdrfilm",
                     "width": width,
                     "height": band,
-                    "rfilter": {"type": "box"},
+                    "rfilter": dict(_PIXEL_FILTER),
                     "pixel_format": "luminance",
                 },
             },
@@ -634,8 +588,6 @@ def scan_physical(
         raise RuntimeError("laser exposure calibration failed (no light at the working distance)")
     electrons_per_unit = exposure * full_well / white
 
-    sigma_dark = math.sqrt((read_noise * gain) ** 2 + 1.0 / 12.0)
-    dark_thr = max(2.0, _DARK_THRESHOLD_SIGMAS * sigma_dark)
     speckle_img = None
     if speckle > 0.0:
         speckle_img = speckle_pattern(

@@ -5,9 +5,10 @@ from __future__ import annotations
 from ...rigfile import Field
 from .estimators import ESTIMATORS as _ESTIMATOR_METHODS
 from .optics import LENS_PSFS
+from .stripe import STRIPE_ESTIMATORS as _STRIPE_METHODS
 
 ESTIMATORS = tuple(_ESTIMATOR_METHODS)  # the analysis' registry decides the choices
-PEAK_ESTIMATORS = ("center_of_mass", "gaussian", "parabolic")
+STRIPE_ESTIMATORS = tuple(_STRIPE_METHODS)  # the scanner's registry decides the choices
 SERIES_TYPES = ("single", "repeatability", "sweep")
 # Parameters a "sweep" series may vary, as "table.key" (or scanner_preset, which swaps presets).
 SWEEP_PARAMETERS = (
@@ -160,12 +161,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
             doc="Number of laser-plane positions over the camera's vertical field (grid rows).",
             active_when=(("scanner.mode", ("physical",)),),
         ),
-        "peak_estimator": Field(
+        "stripe_estimator": Field(
             "str",
             "center_of_mass",
-            choices=PEAK_ESTIMATORS,
-            label="Stripe peak estimator",
-            doc="Sub-pixel estimator of the stripe peak per camera line.",
+            choices=STRIPE_ESTIMATORS,
+            label="Stripe-centre estimator",
+            doc="Sub-pixel estimator of the laser stripe's centre per camera column: "
+            "center_of_mass, gaussian (3-point log-parabola), parabolic (3-point parabola), "
+            "blais_rioux (4th-order derivative zero crossing). Their ripple: "
+            "docs/slanted-edge.md.",
             active_when=(("scanner.mode", ("physical",)),),
         ),
         "full_well_e": Field(
