@@ -106,7 +106,9 @@ def main(argv: list[str] | None = None) -> int:
         "f_number": rig["scanner"]["f_number"],
     }
     print(f"### Ripple, noise off (σ = {sigma_px:.2f} rows, {mm_per_px:.3f} mm per row)\n")
-    print("| estimator | no lens: rms px | rms mm | max mm | Airy f/5.6: rms px | rms mm | max mm |")
+    print(
+        "| estimator | no lens: rms px | rms mm | max mm | Airy f/5.6: rms px | rms mm | max mm |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|")
     for est in STRIPE_ESTIMATORS:
         cells = []

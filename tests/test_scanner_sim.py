@@ -23,6 +23,7 @@ from engine.rigs.slanted_edge.scanner import (
     scan_physical,
     simulate_scan,
 )
+from engine.rigs.slanted_edge.stripe import STRIPE_ESTIMATORS, stripe_rows
 from engine.rigs.slanted_edge.target import (
     Pose,
     edge_line,
@@ -392,9 +393,9 @@ def test_physical_scan_scalar_variant_tiny(restore_variant):
     assert abs(d.mean()) < 0.015 and np.sqrt(np.mean(d**2)) < 0.04
 
 
-@pytest.mark.parametrize("estimator", ["gaussian", "parabolic"])
-def test_physical_scan_other_peak_estimators(estimator):
-    rig = small_rig("physical", peak_estimator=estimator, sweep_positions=60)
+@pytest.mark.parametrize("estimator", ["gaussian", "parabolic", "blais_rioux"])
+def test_physical_scan_other_stripe_estimators(estimator):
+    rig = small_rig("physical", stripe_estimator=estimator, sweep_positions=60)
     pts = scan_physical(rig, None, np.random.default_rng(1))
     far = interior(rig["target"], None, pts, 1.0, 5.0)
     assert far.sum() > 1500
@@ -459,12 +460,12 @@ def test_peak_estimators_on_synthetic_profiles():
     plateau = np.zeros((40, 1))
     plateau[10:15] = 1023.0
     plateau[[9, 15]] = 400.0
-    for estimator in ("center_of_mass", "gaussian", "parabolic"):
+    for estimator in STRIPE_ESTIMATORS:
         assert _peaks(plateau, estimator, 3.0, 6, 1023.0)[0] == pytest.approx(12.5)
     # Too dark, or cut by the image border: no stripe.
     assert np.isnan(_peaks(np.full((40, 1), 2.0), "center_of_mass", 3.0, 6, 1023.0)[0])
     cut = 500.0 * np.exp(-0.5 * ((rows + 0.5 - 0.2) / 1.4) ** 2)
-    for estimator in ("center_of_mass", "gaussian", "parabolic"):
+    for estimator in STRIPE_ESTIMATORS:
         assert np.isnan(_peaks(cut, estimator, 3.0, 6, 1023.0)[0])
 
 
@@ -721,3 +722,125 @@ def test_lens_lowers_the_mtf50():
     # measured 3.4 -> 2.1 cycles/mm (160x120 camera, 0.17 mm pixels at 600 mm); the VI-910 at
     # 0.3 of its field: 4.0 -> 2.35
     assert got["airy"].mtf50_cyc_per_mm < 0.8 * got["none"].mtf50_cyc_per_mm
+
+
+# ---------------------------------------------------------------------------------------------
+# Stripe-centre estimators (engine/rigs/slanted_edge/stripe.py) and the vertical edge's MTF
+# against a model (engine/rigs/slanted_edge/chain_model.py); docs/slanted-edge.md
+
+
+def _integrated_stripes(centres: np.ndarray, sigma_px: float, rows: int = 40) -> np.ndarray:
+    """(rows, n) Gaussian stripes integrated over each pixel's area (erf), peak ~1000 DN."""
+    edges = np.arange(rows + 1)[:, None] - centres[None, :]
+    cdf = 0.5 * (1.0 + erf(edges / (math.sqrt(2.0) * sigma_px)))
+    return np.diff(cdf, axis=0) * math.sqrt(2.0 * math.pi) * sigma_px * 1000.0
+
+
+def _ripple_px(estimator: str, sigma_px: float = 1.47) -> np.ndarray:
+    centres = 20.0 + np.arange(101) / 101
+    dn = _integrated_stripes(centres, sigma_px)
+    return stripe_rows(dn, estimator, 2.0, math.ceil(4 * sigma_px + 1.5), 65535.0) - centres
+
+
+# measured largest |error| (pixels) over 101 sub-pixel positions, the VI-910's stripe width
+# (σ 1.47 rows), noise off: benchmarks/stripe_ripple.py
+_MAX_RIPPLE_PX = {"gaussian": 1e-4, "blais_rioux": 0.0138, "center_of_mass": 0.0185,
+                  "parabolic": 0.0215}  # fmt: skip
+
+
+@pytest.mark.parametrize("estimator", sorted(_MAX_RIPPLE_PX))
+def test_stripe_estimator_finds_known_subpixel_positions(estimator):
+    err = _ripple_px(estimator)
+    assert np.all(np.isfinite(err))
+    assert np.max(np.abs(err)) < 1.15 * _MAX_RIPPLE_PX[estimator] + 1e-5
+    # the error is a ripple (pixel locking), not an offset: zero at the pixel centre and edge
+    assert abs(np.mean(err)) < 0.2 * _MAX_RIPPLE_PX[estimator] + 1e-6
+
+
+def test_stripe_estimators_ripple_ordering():
+    """Measured rms ripple (pixels, σ 1.47 rows, no lens): gaussian 0.0000, blais_rioux 0.0099,
+    center_of_mass 0.0109, parabolic 0.0154."""
+    rms = {e: float(np.sqrt(np.mean(_ripple_px(e) ** 2))) for e in STRIPE_ESTIMATORS}
+    assert rms["gaussian"] < 0.1 * rms["blais_rioux"]
+    assert rms["blais_rioux"] < rms["center_of_mass"] < rms["parabolic"]
+    assert set(STRIPE_ESTIMATORS) == {"center_of_mass", "gaussian", "parabolic", "blais_rioux"}
+
+
+@pytest.fixture(scope="module")
+def vi910_quiet():
+    """The VI-910 preset at 0.3 of its field (the scenes' test size), noise and speckle off."""
+    from engine.rigs.slanted_edge.stages import crop_to_roi
+
+    rig = default_rig("slanted_edge", "t", seed=1)
+    rig["scanner"].update(roi_fraction=0.3, speckle_contrast=0.0, read_noise_e=0.0,
+                          full_well_e=1e7, bit_depth=16, spp=16)  # fmt: skip
+    rig["target"]["face_width_mm"] = 40.0
+    return crop_to_roi(rig)
+
+
+def _model_mtf(rig, **kw):
+    from engine.rigs.slanted_edge.chain_model import model_scan
+    from engine.rigs.slanted_edge.mtf import analyse_scan
+
+    # the middle 64 of the 144 sweep positions: 5.6 pixel phases of the 5° slant, enough
+    return analyse_scan(model_scan(rig, sx=8, sy=2, positions=slice(40, 104), **kw))
+
+
+def test_vertical_edge_mtf_is_sinc_lens_laser_for_a_linear_centroid(vi910_quiet, monkeypatch):
+    """The chain without its nonlinearity — a centroid with no threshold over ±20 rows — has
+    the linear model's MTF: pixel sinc × Airy × the laser line's aperture along the slant.
+    With the scanner's 10 % threshold and ±8-row window the Airy tails are cut: the MTF rises
+    above the model at low frequencies (the scene's 0.04-0.16 near 0.9 cycles/mm)."""
+    from engine.rigs.slanted_edge import chain_model, stripe
+
+    real = _model_mtf(vi910_quiet)
+    orig = chain_model.detection_params
+    monkeypatch.setattr(stripe, "COM_REL_THRESHOLD", 0.0)
+    monkeypatch.setattr(
+        chain_model, "detection_params", lambda sc, g: (orig(sc, g)[0], 20, orig(sc, g)[2])
+    )
+    linear = _model_mtf(vi910_quiet)
+    f = linear.frequency_cyc_per_mm
+    sel = f <= linear.nyquist_cyc_per_mm
+    model = chain_model.linear_mtf_model(vi910_quiet, f)
+    # measured: max |MTF - model| 0.018 up to Nyquist; without the laser's aperture (sinc x
+    # Airy alone) 0.049
+    err = np.max(np.abs(linear.mtf - model)[sel])
+    sinc_airy = chain_model.linear_mtf_model(
+        chain_model.model_rig(vi910_quiet, laser_sigma_mm=0.005), f
+    )
+    assert err < 0.025
+    assert err < 0.6 * np.max(np.abs(linear.mtf - sinc_airy)[sel])
+    # the threshold and window lift the MTF near 0.9 cycles/mm (measured +0.077)
+    low = np.abs(real.frequency_cyc_per_mm - 0.9) < 0.15
+    lift = real.mtf[low] - chain_model.linear_mtf_model(vi910_quiet, real.frequency_cyc_per_mm[low])
+    assert lift.mean() > 0.04
+
+
+def _mitsuba_vs_model(rig, model):
+    from engine.rigs.slanted_edge.mtf import analyse_scan
+
+    r = analyse_scan(scan_physical(rig, None, np.random.default_rng(3)))
+    f = model.frequency_cyc_per_mm
+    sel = f <= model.nyquist_cyc_per_mm
+    got = np.interp(f, r.frequency_cyc_per_mm, r.mtf)
+    nyq = np.interp(model.nyquist_cyc_per_mm, r.frequency_cyc_per_mm, r.mtf)
+    return float(np.max(np.abs(got - model.mtf)[sel])), float(nyq)
+
+
+def test_physical_vertical_edge_mtf_matches_the_chain_model(vi910_quiet, monkeypatch):
+    """Mitsuba's scan of the vertical edge, noise off, against the analytic chain (the same
+    lens, estimator and triangulation on an analytic, pixel-integrated render): equal within
+    the measured tolerance up to Nyquist. Losing the pixel-area integration (a point-sampling
+    pixel filter) moves the MTF at Nyquist from 0.42 to 0.79 and fails the comparison."""
+    from engine.rigs.slanted_edge import scanner
+
+    model = _model_mtf(vi910_quiet)
+    nyq_model = float(np.interp(model.nyquist_cyc_per_mm, model.frequency_cyc_per_mm, model.mtf))
+    err, nyq = _mitsuba_vs_model(vi910_quiet, model)
+    # measured 0.037 (the model's own 8x2 sub-sampling and 64 positions: 0.02 of it)
+    assert err < 0.06
+    monkeypatch.setattr(scanner, "_PIXEL_FILTER", {"type": "gaussian", "stddev": 0.05})
+    err_point, nyq_point = _mitsuba_vs_model(vi910_quiet, model)
+    assert err_point > 0.15  # measured 0.34
+    assert nyq_point > nyq_model + 0.2
