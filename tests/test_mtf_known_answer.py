@@ -524,3 +524,28 @@ def test_estimator_registry_is_the_front_door(monkeypatch):
     np.testing.assert_allclose(got.mtf, 0.5 * analyse_scan(pts).mtf)
     with pytest.raises(BadInput, match="half_lsf"):
         analyse_scan(pts, estimator="nope")
+
+
+@pytest.mark.parametrize(
+    ("sampling", "sigma", "slant_index"), [("area", "0.068", 2), ("point", "0.085", 2)]
+)
+def test_bias_table_in_the_docs_is_the_measured_one(sampling, sigma, slant_index):
+    """docs/mtf-estimators.md's noise-free table states what benchmarks/mtf_bias_table.py
+    measures now (the tables made before the sample-spacing fix showed −17.6 % for the thesis
+    estimator at area sampling, σ 0.068 mm, 5°, where it now reads +0.15 %)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("bias", root / "benchmarks/mtf_bias_table.py")
+    bias = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bias)
+    slant = (3.0, 4.1, 5.0, 6.5, 7.0)[slant_index]
+    got = bias._case(float(sigma), slant, area=sampling == "area")
+    doc = (root / "docs/mtf-estimators.md").read_text(encoding="utf-8")
+    row = next(
+        line.split("|") for line in doc.splitlines() if line.startswith(f"| {sampling} | {sigma} |")
+    )
+    thesis = float(row[4].split("/")[slant_index].replace("−", "-"))
+    assert got["thesis"][0] == pytest.approx(thesis, abs=0.02)
+    assert abs(got["lsf"][0]) <= float(row[6]) + 0.005

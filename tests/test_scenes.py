@@ -282,7 +282,7 @@ def test_light_headlight_peak_and_far_field_convergence(tmp_root):
 
 
 def _slanted_scans(summary: dict):
-    """(frame rig, per-scan MTF json) of every scan of a slanted-edge scene run."""
+    """(frame rig, per-scan MTF json, frame record) of every scan of a slanted-edge scene run."""
     from engine.capture import Capture
     from engine.model import load_model
     from engine.rigs.slanted_edge.stages import frame_rig
@@ -291,7 +291,8 @@ def _slanted_scans(summary: dict):
     index, _ = load_model(Path(summary["model"]), "slanted_edge")
     for entry in index["results"]["scans"]:
         res = json.loads((Path(summary["model"]) / entry["mtf_file"]).read_text())
-        yield frame_rig(cap.rig, cap.frame(entry["id"])), res
+        frame = cap.frame(entry["id"])
+        yield frame_rig(cap.rig, frame), res, frame
 
 
 def _slanted_series(summary: dict) -> list[dict]:
@@ -312,33 +313,40 @@ _VERTICAL_EDGE_SCENES = (
 
 
 @pytest.mark.parametrize("stem", _VERTICAL_EDGE_SCENES)
-def test_slanted_vertical_edge_mtf_within_the_pixel_aperture(stem, tmp_root):
-    """A vertical edge is sampled by camera columns: up to Nyquist the range MTF cannot exceed
-    the pixel aperture's |sinc(f p cos t)·sinc(f p sin t)| (p the pixel's footprint at the
-    target, t the slant) beyond the noise. The lens MTF is not part of this bound: the stripe
-    centroid's 10 % threshold and window cut the Airy PSF's long tails, which cause the Airy
-    MTF's drop at low frequencies (measured: the MTF at 0.9 cycles/mm exceeds sinc × Airy by
-    0.04-0.16 on these scans, while it stays below the sinc)."""
-    import math
-
+def test_slanted_vertical_edge_mtf_matches_the_chain_model(stem, tmp_root):
+    """A vertical edge is sampled by camera columns: its MTF is the chain's — the pixel
+    aperture, the lens, the laser line's aperture along the slant and the stripe estimator's
+    transfer (the centroid's 10 % threshold cuts the Airy PSF's tails: the MTF lies 0.04-0.16
+    above sinc × Airy near 0.9 cycles/mm). Each scan against the noise-free analytic chain
+    (chain_model.model_scan: the scan's own pose, lens, estimator and post-processing on an
+    analytic pixel-integrated render) up to Nyquist, within 3 × the scan's noise floor + 0.06
+    (noise-free, Mitsuba meets the chain within 0.037; tests/test_scanner_sim.py)."""
     import numpy as np
 
-    from engine.rigs.slanted_edge.scanner import ScannerGeometry
+    from engine.rigs.slanted_edge.chain_model import model_scan
+    from engine.rigs.slanted_edge.mtf import analyse_scan
+    from engine.rigs.slanted_edge.postprocess import apply_postprocess
+    from engine.rigs.slanted_edge.target import Pose
 
     summary = _run_scene(ROOT / "scenes" / f"{stem}.toml", tmp_root)
     checked = 0
-    for frig, res in _slanted_scans(summary):
+    for frig, res, frame in _slanted_scans(summary):
         if res["edge_direction"] != "vertical":
             continue
-        p = ScannerGeometry.from_rig(frig).pixel_pitch_mm
-        t = math.radians(frig["target"]["slant_deg"])
+        pose = Pose(tuple(frame["pose"]["rot_deg"]), tuple(frame["pose"]["shift_mm"]))
+        n = frig["scanner"]["sweep_positions"]
+        mid = slice(max(0, n // 2 - 32), n // 2 + 32)
+        pts = model_scan(frig, pose, sx=8, sy=2, positions=mid)
+        model = analyse_scan(
+            apply_postprocess(pts, frig["postprocess"]), estimator=frig["analysis"]["estimator"]
+        )
         f = np.asarray(res["frequency_cyc_per_mm"], float)
-        m = np.asarray(res["mtf"], float)
         sel = f <= res["nyquist_cyc_per_mm"]
-        bound = np.abs(np.sinc(f * p * math.cos(t)) * np.sinc(f * p * math.sin(t)))
-        margin = 3.0 * res["noise_floor"] + 0.05
-        excess = m[sel] - bound[sel]
-        assert excess.max() < margin, (res["mtf50_cyc_per_mm"], excess.max(), margin)
+        want = np.interp(f, model.frequency_cyc_per_mm, model.mtf)
+        err = np.abs(np.asarray(res["mtf"], float) - want)[sel]
+        margin = 3.0 * res["noise_floor"] + 0.06
+        print(stem, frig["scanner"]["camera_width_px"], err.max(), res["noise_floor"], margin)
+        assert err.max() < margin, (res["mtf50_cyc_per_mm"], err.max(), margin)
         checked += 1
     assert checked >= 1
 
