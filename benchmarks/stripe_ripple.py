@@ -1,6 +1,6 @@
 """Pixel locking of the stripe-centre estimators (docs/slanted-edge.md, "Stripe-centre estimators").
 
-Run from the repository root (about a minute on one core; ``--mitsuba`` adds noisy Mitsuba scans,
+Run from the repository root (145 s on 2 shared cores; ``--mitsuba`` adds noisy Mitsuba scans,
 about a minute more)::
 
     .venv/bin/python benchmarks/stripe_ripple.py

@@ -345,7 +345,6 @@ def test_slanted_vertical_edge_mtf_matches_the_chain_model(stem, tmp_root):
         want = np.interp(f, model.frequency_cyc_per_mm, model.mtf)
         err = np.abs(np.asarray(res["mtf"], float) - want)[sel]
         margin = 3.0 * res["noise_floor"] + 0.06
-        print(stem, frig["scanner"]["camera_width_px"], err.max(), res["noise_floor"], margin)
         assert err.max() < margin, (res["mtf50_cyc_per_mm"], err.max(), margin)
         checked += 1
     assert checked >= 1
