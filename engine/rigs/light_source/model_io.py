@@ -74,7 +74,7 @@ def write_light_model(
     *,
     capture_root: str | Path | None,
     luminaire_position_mm: tuple[float, float, float],
-    luminaire_diameter_mm: float,
+    luminaire_diameter_mm: float | None,
     extra_results: dict | None = None,
     photon_table: PhotonTable | None = None,
 ) -> dict:
@@ -122,7 +122,10 @@ def write_light_model(
             "plane M at z = distance_mm, light towards +z",
             "distance_mm": float(lf.distance),
             "luminaire_position_mm": [float(x) for x in luminaire_position_mm],
-            "luminaire_diameter_mm": float(luminaire_diameter_mm),
+            # None: the capture records no diameter (a lab capture without it)
+            "luminaire_diameter_mm": None
+            if luminaire_diameter_mm is None or not math.isfinite(luminaire_diameter_mm)
+            else float(luminaire_diameter_mm),
             "measurement_extent_mm": [float(x) for x in lf.plane.extent],
             "measurement_shape": [int(x) for x in lf.plane.shape],
         },

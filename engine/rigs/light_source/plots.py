@@ -79,23 +79,33 @@ def plot_comparison(truth, near, far, path: str | Path, title: str, extent_mm: f
 
 
 def plot_error_over_distance(
-    rows: list[dict], path: str | Path, title: str, diameter_mm: float
+    rows: list[dict], path: str | Path, title: str, diameter_mm: float | None
 ) -> Path:
-    """Near-field and far-field relative RMS error over distance, with the five-times rule."""
+    """Relative RMS error over distance inside the window: the near field (exact model), the
+    spot sum Blender renders, the far field from the luminaire front and from its photometric
+    centre; the near field over the whole lit plane; the five-times rule."""
     plt = pyplot()
     d = np.array([r["distance_mm"] for r in rows]) / 1000
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.plot(
-        d, [100 * r["near_field_rel_rms"] for r in rows], "o-", label="near field (light field)"
+    series = (
+        ("near_field_rel_rms", "o-", "near field (light field), window"),
+        ("near_field_rel_rms_noise_corrected", "o:", "near field, truth noise removed"),
+        ("spot_sum_rel_rms_window", "^-", "spot sum (Blender, eq. 6.13)"),
+        ("far_field_rel_rms", "s-", "far field (IES) from the front"),
+        ("far_field_rel_rms_best", "s--", "far field from the photometric centre"),
+        ("near_field_rel_rms_plane", "x-", "near field, whole lit plane"),
     )
-    ax.plot(d, [100 * r["far_field_rel_rms"] for r in rows], "s-", label="far field (IES)")
-    ax.axvline(
-        5 * diameter_mm / 1000,
-        color="k",
-        ls="--",
-        lw=0.8,
-        label=f"5 × luminaire diameter ({5 * diameter_mm / 1000:.2f} m)",
-    )
+    for key, style, label in series:
+        if all(r.get(key) is not None for r in rows):
+            ax.plot(d, [max(100 * r[key], 1e-3) for r in rows], style, label=label)
+    if diameter_mm:
+        ax.axvline(
+            5 * diameter_mm / 1000,
+            color="k",
+            ls="--",
+            lw=0.8,
+            label=f"5 × luminaire diameter ({5 * diameter_mm / 1000:.2f} m)",
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     from matplotlib.ticker import FormatStrFormatter
@@ -107,6 +117,6 @@ def plot_error_over_distance(
     ax.set_ylabel("relative RMS error vs ground truth (%)")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return save_png(fig, path, dpi=100)

@@ -22,6 +22,10 @@ from ...errors import BadInput
 from ...units import MM2_TO_M2
 
 _PASS_CACHE: dict[str, dict] = {}
+SIMULATED_TRUTH = "simulated_truth"
+#: photons of the independent power-budget trace made beside the photon pass (±0.1 % on the
+#: captured fraction)
+BUDGET_PHOTONS = 500_000
 
 
 # ---------------------------------------------------------------------------------------------
@@ -110,6 +114,14 @@ def calibration(rig: dict) -> dict:
         "measurement_extent_mm": [float(x) for x in plane.extent],
         "measurement_shape": [int(x) for x in plane.shape],
         "luminaire_position_mm": list(luminaire_position(rig)),
+        # what validation needs, and what marks a capture made by this simulator: a capture
+        # converted from a lab has no such block and no truth to validate against (issue 8 §8)
+        SIMULATED_TRUTH: {
+            "simulator": "acquisition_lab light-source photon pass",
+            "truth": "Mitsuba ptracer render of the rig's [luminaire] (closed form for the "
+            "Lambertian disk preset)",
+            "luminaire": copy.deepcopy(rig["luminaire"]),
+        },
     }
     if rig["setup"]["type"] == "B":
         from ...camera import setup_b_camera
@@ -139,6 +151,26 @@ def _photon_pass(rig: dict, root: Path | None, progress, variant: str | None) ->
             cancelled=lambda: progress.cancelled,
             variant=variant,
         )
+        from .luminaires import luminaire_diameter_mm
+        from .validation_math import trace_budget
+
+        # an independent trace (own seed: the frames stay as they were) counts the forward
+        # power and the part of it that crosses the board's hole and reaches M
+        budget = trace_budget(
+            rig,
+            lum,
+            make_grid(rig),
+            make_plane(rig),
+            min(BUDGET_PHOTONS, int(rig["simulation"]["photons"])),
+            np.random.default_rng([rig["seed"], 6152]),
+            variant,
+        )
+        result = {
+            **result,
+            "forward_power_w": budget.forward_w,
+            "captured_power_w": budget.captured_w,
+            "luminaire_diameter_mm": luminaire_diameter_mm(lum),
+        }
         _PASS_CACHE.clear()
         _PASS_CACHE[key] = result
     return _PASS_CACHE[key]
@@ -206,6 +238,11 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
         # the photon pass's per-pixel noise (relative standard error where light falls)
         "photon_noise_rel": result.get("noise_rel"),
         "photons_per_s": result.get("photons_per_s"),
+        # the luminaire's power towards +z and the part reaching M through the board (W, the
+        # channel mean; issue 8 §1), and its diameter as a lab would measure it with a ruler
+        "forward_power_w": result.get("forward_power_w"),
+        "captured_power_w": result.get("captured_power_w"),
+        "luminaire_diameter_mm": result.get("luminaire_diameter_mm"),
     }
 
 
@@ -240,9 +277,16 @@ def read_frames(capture, rig: dict) -> np.ndarray:
     return combine_exposures(stacks["pos"], stacks["neg"], film_scale(make_grid(rig)))
 
 
+def capture_fact(capture, key: str):
+    """A value the capture records (calibration first, then the first frame's record)."""
+    cal = capture.index.get("calibration") or {}
+    if cal.get(key) is not None:
+        return cal[key]
+    return next((r[key] for r in capture.frames if r.get(key) is not None), None)
+
+
 def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
     from . import plots
-    from .luminaires import luminaire_diameter_mm
     from .model_io import write_light_model
     from .reconstruction import LightField, plot_geometric_error
 
@@ -251,15 +295,18 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
     raw = read_frames(capture, rig)
     progress.update(0.3, "reconstruction (eq. 6.6)")
     lf = LightField.from_measurements(make_grid(rig), make_plane(rig), raw)
-    root = capture.rig_root
-    lum = load_rig_luminaire(rig, root)
+    # only what the capture holds: the luminaire's place (calibration) and its diameter (frame
+    # records), never the simulator's luminaire description (issue 8 §8)
+    cal = capture.index.get("calibration") or {}
+    position = cal.get("luminaire_position_mm") or luminaire_position(rig)
+    diameter = capture_fact(capture, "luminaire_diameter_mm")
     progress.update(0.5, "sampling table, gobos, far field")
     results = write_light_model(
         model_dir,
         lf,
         capture_root=capture.root,
-        luminaire_position_mm=luminaire_position(rig),
-        luminaire_diameter_mm=luminaire_diameter_mm(lum),
+        luminaire_position_mm=tuple(position),
+        luminaire_diameter_mm=None if diameter is None else float(diameter),
     )
     (model_dir / "plots").mkdir(exist_ok=True)
     plots.plot_mosaic(lf, model_dir / "plots" / "mosaic.png", title=rig["name"])
@@ -289,13 +336,27 @@ def luminaire_half_extent_mm(desc: dict, rig: dict) -> tuple[float, float]:
     )
 
 
-def measured_window(lf, z: float, rig: dict, half_extent: tuple[float, float]) -> float:
+def measured_window(
+    lf, z: float, rig: dict, half_extent: tuple[float, float], rule: str = "data_weight"
+) -> float:
     """Half side (mm) of the centred square on the plane at ``z`` (from S) that the measured
-    light field covers completely: every ray from the luminaire (half extents ``R``, front
-    ``D`` behind S) to a point of the square crosses S where the reconstruction functions sum
-    to one (between the outer filter centres) and M inside its extent. Outside it the board
-    or the edge of M cut light that the ground truth has; there the comparison is unfair.
+    light field covers completely and weighs correctly (issue 8 §2).
+
+    Geometry: every ray from the luminaire (half extents ``R``, front ``D`` behind S) to a
+    point of the square crosses S between the outer filter centres (where the reconstruction
+    functions sum to one) and M inside its extent. Weight: the data weigh the light crossing
+    S by ``W(u) W(v)``, ``W = Σ_m F_m`` of the physical filters, which is 1 only up to one
+    spacing inside the outer centres (bellq: 0.95 … 1.23 beyond); the square also keeps the
+    mean of ``W(u) W(v) − 1`` over the rays from a uniformly bright luminaire within
+    :data:`validation_math.WEIGHT_TOLERANCE` (:func:`validation_math.weight_window_half`).
+    Outside it the board, the edge of M or the filters' edge weight change light that the
+    ground truth has; there the comparison is unfair.
+
+    ``rule="outer_centres"``: geometry only, the former rule; it lets the edge zone's bias
+    into the window and is kept to show that (``tests/test_light_source_validation.py``).
     """
+    from .validation_math import weight_window_half
+
     dist_d = lf.distance
     depth = rig["luminaire"]["distance_mm"]
     s0, s1, t0, t1 = lf.plane.extent
@@ -312,7 +373,10 @@ def measured_window(lf, z: float, rig: dict, half_extent: tuple[float, float]) -
         k = (dist_d + depth) / (z + depth)
         lim_m = (m_half - r * abs(1 - k)) / k
         halves.append(min(lim_s, lim_m))
-    return max(0.0, min(halves))
+    geometric = max(0.0, min(halves))
+    if rule == "outer_centres" or depth <= 0:
+        return geometric
+    return weight_window_half(lf.grid, z, depth, half_extent, geometric)
 
 
 def _plane_coords(lf, z: float, rig: dict, half_extent, res: int) -> tuple[np.ndarray, float]:
@@ -323,11 +387,16 @@ def _plane_coords(lf, z: float, rig: dict, half_extent, res: int) -> tuple[np.nd
     if half <= 0:
         raise BadInput(
             f"[validation] distances_mm: at {z:g} mm from the filter plane no part of the plane "
-            "is reached only by measured light (the luminaire is wider than the filter grid or "
-            "M): expected more views, a larger M, or [validation] plane_size_mm > 0"
+            "is reached only by correctly weighted measured light (the luminaire is wider than "
+            "the filter grid or M, or its light crosses S where the filters' summed weight is "
+            "not 1): expected more views, a larger M, or [validation] plane_size_mm > 0"
         )
+    return _pixel_centres(half, res), 2 * half
+
+
+def _pixel_centres(half: float, res: int) -> np.ndarray:
     edges = np.linspace(-half, half, res + 1)
-    return 0.5 * (edges[1:] + edges[:-1]), 2 * half
+    return 0.5 * (edges[1:] + edges[:-1])
 
 
 def _rgb(a) -> np.ndarray:
@@ -389,77 +458,319 @@ def _photon_test(table, lf, z, x, y, rng, n, bins=16) -> dict:
     }
 
 
-def validate(capture, model_dir: Path, progress) -> dict:
-    from . import plots
-    from .farfield import far_field, far_field_irradiance
-    from .model_io import read_light_model
+def _disk_closed_form(rig: dict):
+    """The Lambertian-disk preset as :class:`synthetic.LambertianDisk` (None for others)."""
+    from . import synthetic
+    from .luminaires import DISK_RADIUS_MM
+
+    lum = rig["luminaire"]
+    if lum["source"] != "preset" or lum["preset"] != "lambertian_disk":
+        return None
+    radiance = lum["power_w"] / (math.pi * math.pi * DISK_RADIUS_MM**2 * MM2_TO_M2)
+    return synthetic.LambertianDisk(
+        DISK_RADIUS_MM, lum["distance_mm"], radiance, (lum["offset_x_mm"], lum["offset_y_mm"])
+    )
+
+
+def _truth_pair(rig, lum, disk, z, x, photons, rng) -> tuple[np.ndarray, np.ndarray, str]:
+    """Two independent truths on the square plane with pixel centres ``x`` (both axes): two
+    Mitsuba renders at half the photons each (the cost of one), or the disk's closed form
+    twice (box average over each pixel by 4 × 4 Gauss points)."""
     from .reference_renders import ground_truth_irradiance
+
+    res = len(x)
+    if disk is not None:
+        gx, gw = np.polynomial.legendre.leggauss(4)
+        xs = (x[:, None] + 0.5 * (x[1] - x[0]) * gx).ravel()
+        e = disk.irradiance(xs[:, None], xs[None, :], z).reshape(res, 4, res, 4)
+        t = _rgb(np.einsum("iajb,a,b->ij", e, gw / 2, gw / 2))
+        return t, t, "closed form (synthetic.LambertianDisk)"
+    size = float(x[-1] - x[0]) * res / (res - 1)
+    half = max(1, photons // 2)
+    t1, t2 = (_rgb(ground_truth_irradiance(rig, lum, z, size, res, half, rng)) for _ in range(2))
+    return t1, t2, f"Mitsuba ptracer, two independent renders of {half:,} photons"
+
+
+def _far_on(ff, x: np.ndarray, z: float, centre) -> np.ndarray:
+    from .farfield import far_field_irradiance
+
+    pts = np.stack(np.meshgrid(x, x, indexing="ij"), axis=-1).reshape(-1, 2)
+    pts = np.concatenate([pts, np.full((len(pts), 1), z)], axis=1)
+    return _rgb(np.asarray(far_field_irradiance(ff, pts, None, centre)).reshape(len(x), len(x), -1))
+
+
+def _spot_sum_on(lf, x: np.ndarray, z: float) -> np.ndarray:
+    """What Blender renders: the sum of textured spot lights (eq. 6.13, central rays)."""
+    from .direct import direct_irradiance
+
+    pts = np.stack(np.meshgrid(x, x, indexing="ij"), axis=-1).reshape(-1, 2)
+    pts = np.concatenate([pts, np.full((len(pts), 1), z)], axis=1)
+    return _rgb(np.asarray(direct_irradiance(lf, pts)).reshape(len(x), len(x), -1))
+
+
+def _simulated_truth(capture) -> dict:
+    """The capture's simulator block, or BadInput saying what can be reported without it."""
+    block = (capture.index.get("calibration") or {}).get(SIMULATED_TRUTH)
+    if not isinstance(block, dict) or not isinstance(block.get("luminaire"), dict):
+        raise BadInput(
+            f"{capture.root / 'capture.json'}: calibration has no {SIMULATED_TRUTH!r} block: "
+            "the capture was not made by this simulator (e.g. converted from a lab capture), "
+            "so there is no ground truth to validate against. Without truth one can still "
+            "report the model's self-consistency (the importance sampler against the "
+            "reconstruction), its total power and, where the frames record the luminaire's "
+            "forward power, the captured fraction: "
+            "engine.rigs.light_source.stages.self_consistency(capture, model_dir)"
+        )
+    return block
+
+
+def self_consistency(capture, model_dir: Path, progress=None) -> dict:
+    """The reduced report of a capture without simulated truth: the photon sampler against
+    the reconstruction on the first validation plane (or M), the model's total power and the
+    captured fraction of the luminaire's forward power where the frames record it."""
+    from .model_io import read_light_model
     from .sampler import PhotonTable
 
     rig = capture.rig
     index, lf = read_light_model(model_dir)
-    root = capture.rig_root
-    lum = load_rig_luminaire(rig, root)
+    dists = sorted(rig["validation"]["distances_mm"])
+    z0 = dists[0] - rig["luminaire"]["distance_mm"] if dists else lf.distance
+    s0, s1, t0, t1 = lf.plane.extent
+    half = 0.5 * min(s1 - s0, t1 - t0) * z0 / lf.distance
+    x = _pixel_centres(half, 16)
+    table = PhotonTable.load(model_dir / index["results"]["files"]["photon_table"])
+    photon = _photon_test(table, lf, z0, x, x, np.random.default_rng([rig["seed"], 99]), 2_000_000)
+    forward = capture_fact(capture, "forward_power_w")
+    captured = capture_fact(capture, "captured_power_w")
+    return {
+        "truth": None,
+        "photon_test": photon,
+        "total_power_w": index["results"]["total_power_w"],
+        "forward_power_w": forward,
+        "captured_power_w": captured,
+        "captured_power_fraction": captured / forward if forward and captured else None,
+    }
+
+
+def validate(capture, model_dir: Path, progress) -> dict:
+    """Figures of issue 8 against the simulated truth (``docs/light-source.md``, "Validation").
+
+    Per plane: the window error (``near_field_rel_rms`` = ``near_field_rel_rms_window``), the
+    error over the whole lit plane and the power missing outside the window (§1), the window by
+    the data's weight (§2), the truth's noise removed with an interval and the systematic floor
+    (§3), the far field from the luminaire front and from its fitted photometric centre (§4),
+    the spot sum Blender renders (§5). Refuses (BadInput) a capture without simulated truth.
+    """
+    from . import plots
+    from .farfield import far_field
+    from .model_io import read_light_model
+    from .sampler import PhotonTable
+    from .validation_math import (
+        WEIGHT_TOLERANCE,
+        noise_corrected_error,
+        photometric_centre_z,
+        trace_budget,
+        window_power_split,
+    )
+
+    marker = _simulated_truth(capture)
+    rig = {**capture.rig, "luminaire": marker["luminaire"]}
+    index, lf = read_light_model(model_dir)
+    lum = load_rig_luminaire(rig, capture.rig_root)
+    disk = _disk_closed_form(rig)
     val = rig["validation"]
+    res = val["resolution"]
     lum_z = -rig["luminaire"]["distance_mm"]
     ff = far_field(lf)
-    centre = luminaire_position(rig)
-    rows = []
+    front = luminaire_position(rig)
     vdir = model_dir / "validation"
     vdir.mkdir(exist_ok=True)
     dists = sorted(val["distances_mm"])
+    zs = [d + lum_z for d in dists]
     half_extent = luminaire_half_extent_mm(lum, rig)
-    for i, dist in enumerate(dists):
-        progress.update(i / (len(dists) + 1), f"ground truth at {dist:g} mm")
-        z = dist + lum_z  # from the luminaire's front to the plane, in the frame of S
-        x, size = _plane_coords(lf, z, rig, half_extent, val["resolution"])
+    diameter = index["results"]["frame"].get("luminaire_diameter_mm")
+    steps = 2 * len(dists) + 2
+
+    # the luminaire's photons, counted independently of the capture: lit plane sizes and the
+    # capture's photon noise carried into the model (signed splat, scaled to its photon count)
+    progress.update(0.0, "photon budget")
+    n_capture = int(capture_fact(capture, "photons") or rig["simulation"]["photons"])
+    n_budget = max(200_000, min(n_capture // 4, 2_000_000))
+    budget = trace_budget(
+        rig,
+        lum,
+        make_grid(rig),
+        make_plane(rig),
+        n_budget,
+        np.random.default_rng([rig["seed"], 6153]),
+        distances=zs,
+        half_sizes=np.geomspace(1.0, 1e6, 600),
+        signed=True,
+    )
+    noise_lf = budget.noise_light_field()
+    forward = capture_fact(capture, "forward_power_w") or budget.forward_w
+    captured = capture_fact(capture, "captured_power_w") or budget.captured_w
+
+    planes = []
+    for i, (dist, z) in enumerate(zip(dists, zs, strict=True)):
+        progress.update((1 + i) / steps, f"ground truth at {dist:g} mm")
+        x, size = _plane_coords(lf, z, rig, half_extent, res)
+        h_w = measured_window(lf, z, rig, half_extent)
         rng = np.random.default_rng([rig["seed"], 3307, i])
-        truth = _rgb(
-            ground_truth_irradiance(rig, lum, z, size, val["resolution"], val["truth_photons"], rng)
+        t1, t2, source = _truth_pair(rig, lum, disk, z, x, val["truth_photons"], rng)
+        # the whole lit plane: the square holding 99 % of the forward power, at least the
+        # window, at most 8 windows wide (so that its pixels still resolve the beam)
+        lit_half = min(max(budget.lit_half_size(i), h_w, size / 2), 8 * max(h_w, size / 2))
+        xl = _pixel_centres(lit_half, res)
+        tl1, tl2, _ = _truth_pair(rig, lum, disk, z, xl, val["truth_photons"] // 2, rng)
+        planes.append(
+            {
+                "dist": dist,
+                "z": z,
+                "x": x,
+                "size": size,
+                "window_half": h_w,
+                "t1": t1,
+                "t2": t2,
+                "truth": 0.5 * (t1 + t2),
+                "truth_source": source,
+                "near": _rgb(lf.irradiance_parallel(z, x, x)),
+                "spot": _spot_sum_on(lf, x, z),
+                "far": _far_on(ff, x, z, front),
+                "xl": xl,
+                "lit_truth": 0.5 * (tl1 + tl2),
+                "lit_near": _rgb(lf.irradiance_parallel(z, xl, xl)),
+                "lit_far": _far_on(ff, xl, z, front),
+                "noise": np.asarray(noise_lf.irradiance_parallel(z, x, x), float),
+            }
         )
-        near = _rgb(lf.irradiance_parallel(z, x, x))
-        pts = np.stack(np.meshgrid(x, x, indexing="ij"), axis=-1).reshape(-1, 2)
-        pts = np.concatenate([pts, np.full((len(pts), 1), z)], axis=1)
-        far = _rgb(
-            np.asarray(far_field_irradiance(ff, pts, None, centre)).reshape(near.shape[:2] + (-1,))
+
+    # the far field's photometric centre: least squares against the *reconstruction* (never
+    # the truth), along the luminaire's axis
+    progress.update((1 + len(dists)) / steps, "photometric centre of the far field")
+    reach = 3 * max(diameter or 0.0, 50.0)
+    zc, _ = photometric_centre_z(
+        lambda zc, k: _far_on(ff, planes[k]["x"], planes[k]["z"], (front[0], front[1], zc)),
+        [(p["near"], None) for p in planes],
+        lum_z - reach,
+        lum_z + 0.5 * dists[0],
+    )
+    centre = (front[0], front[1], zc)
+
+    rows = []
+    for i, p in enumerate(planes):
+        progress.update((2 + len(dists) + i) / steps, f"figures at {p['dist']:g} mm")
+        truth = p["truth"]
+        far_best = _far_on(ff, p["x"], p["z"], centre)
+        lit_far_best = _far_on(ff, p["xl"], p["z"], centre)
+        stats = noise_corrected_error(
+            p["near"], p["t1"], p["t2"], np.random.default_rng([rig["seed"], 4409, i])
         )
-        complete = size / 2 <= measured_window(lf, z, rig, half_extent) * (1 + 1e-9)
+        rms_t = float(np.sqrt(np.mean(truth.mean(axis=-1) ** 2)))
+        cap_noise = float(np.sqrt(np.mean(p["noise"] ** 2) * n_budget / n_capture)) / rms_t
+        near = rel_rms(p["near"], truth)
+        far_b = rel_rms(far_best, truth)
+        split = window_power_split(p["lit_truth"], p["lit_near"], p["xl"], p["window_half"])
         row = {
-            "completely_measured": bool(complete),
-            "distance_mm": dist,
-            "z_from_filter_plane_mm": z,
-            "plane_size_mm": size,
-            "near_field_rel_rms": rel_rms(near, truth),
-            "far_field_rel_rms": rel_rms(far, truth),
-            "luminaire_diameters": dist
-            / max(index["results"]["frame"]["luminaire_diameter_mm"], 1e-9),
+            "completely_measured": bool(p["size"] / 2 <= p["window_half"] * (1 + 1e-9)),
+            "distance_mm": p["dist"],
+            "z_from_filter_plane_mm": p["z"],
+            "plane_size_mm": p["size"],
+            "window_size_mm": 2 * p["window_half"],
+            "truth_source": p["truth_source"],
+            # §1, §3: inside the window, against the mean of the two truths
+            "near_field_rel_rms": near,
+            "near_field_rel_rms_window": near,
+            "far_field_rel_rms": rel_rms(p["far"], truth),
+            # §3
+            "truth_noise_rel_rms": stats["truth_noise_rel_rms"],
+            "near_field_rel_rms_noise_corrected": stats["noise_corrected"],
+            "near_field_rel_rms_noise_corrected_ci95": stats["ci95"],
+            "capture_photon_noise_rel_rms": cap_noise,
+            "near_field_rel_rms_systematic": math.sqrt(
+                max(0.0, stats["noise_corrected"] ** 2 - cap_noise**2)
+            ),
+            # §4
+            "far_field_rel_rms_best": far_b,
+            "near_field_advantage_vs_best_far_field": far_b / near if near > 0 else math.nan,
+            # §5
+            "spot_sum_rel_rms_window": rel_rms(p["spot"], truth),
+            # §1: the whole lit plane
+            "lit_plane_size_mm": float(2 * p["xl"][-1] * res / (res - 1)),
+            "lit_plane_forward_power_fraction": budget.fraction_in_square(i, p["xl"][-1]),
+            "near_field_rel_rms_plane": rel_rms(p["lit_near"], p["lit_truth"]),
+            "far_field_rel_rms_plane": rel_rms(p["lit_far"], p["lit_truth"]),
+            "far_field_rel_rms_best_plane": rel_rms(lit_far_best, p["lit_truth"]),
+            "truth_power_fraction_outside_window": split["truth_power_fraction_outside_window"],
+            "missing_power_fraction_outside_window": split["missing_power_fraction_outside_window"],
+            "luminaire_diameters": p["dist"] / diameter if diameter else None,
         }
-        tag = f"{int(round(dist))}mm"
+        tag = f"{int(round(p['dist']))}mm"
         plots.plot_comparison(
             truth,
-            near,
-            far,
+            p["near"],
+            far_best,
             vdir / f"compare_{tag}.png",
-            title=f"{rig['name']}: plane at {dist / 1000:g} m",
-            extent_mm=size,
+            title=f"{rig['name']}: window at {p['dist'] / 1000:g} m (far field from its "
+            "photometric centre)",
+            extent_mm=p["size"],
         )
-        np.savez_compressed(vdir / f"plane_{tag}.npz", truth=truth, near=near, far=far, x_mm=x)
+        plots.plot_comparison(
+            p["lit_truth"],
+            p["lit_near"],
+            p["lit_far"],
+            vdir / f"lit_plane_{tag}.png",
+            title=f"{rig['name']}: lit plane at {p['dist'] / 1000:g} m",
+            extent_mm=row["lit_plane_size_mm"],
+        )
+        np.savez_compressed(
+            vdir / f"plane_{tag}.npz",
+            truth=truth,
+            truth_1=p["t1"],
+            truth_2=p["t2"],
+            near=p["near"],
+            far=p["far"],
+            far_best=far_best,
+            spot_sum=p["spot"],
+            x_mm=p["x"],
+            lit_truth=p["lit_truth"],
+            lit_near=p["lit_near"],
+            lit_x_mm=p["xl"],
+        )
         rows.append(row)
-    progress.update(len(dists) / (len(dists) + 1), "importance sampler test")
+    progress.update((steps - 1) / steps, "importance sampler test")
     table = PhotonTable.load(model_dir / index["results"]["files"]["photon_table"])
     z0 = rows[0]["z_from_filter_plane_mm"]
     x, _ = _plane_coords(lf, z0, rig, half_extent, 16)
     photon = _photon_test(table, lf, z0, x, x, np.random.default_rng([rig["seed"], 99]), 2_000_000)
     plots.plot_error_over_distance(
-        rows,
-        vdir / "error_over_distance.png",
-        title=rig["name"],
-        diameter_mm=index["results"]["frame"]["luminaire_diameter_mm"],
+        rows, vdir / "error_over_distance.png", title=rig["name"], diameter_mm=diameter
     )
+
+    def by_distance(key: str) -> dict:
+        return {f"{r['distance_mm']:g}": r[key] for r in rows}
+
     summary = {
         "planes": rows,
-        "near_field_rel_rms": {f"{r['distance_mm']:g}": r["near_field_rel_rms"] for r in rows},
-        "far_field_rel_rms": {f"{r['distance_mm']:g}": r["far_field_rel_rms"] for r in rows},
+        "near_field_rel_rms": by_distance("near_field_rel_rms"),
+        "far_field_rel_rms": by_distance("far_field_rel_rms"),
+        "near_field_rel_rms_plane": by_distance("near_field_rel_rms_plane"),
+        "near_field_rel_rms_noise_corrected": by_distance("near_field_rel_rms_noise_corrected"),
+        "far_field_rel_rms_best": by_distance("far_field_rel_rms_best"),
+        "spot_sum_rel_rms_window": by_distance("spot_sum_rel_rms_window"),
+        "missing_power_fraction_outside_window": by_distance(
+            "missing_power_fraction_outside_window"
+        ),
+        # §1: what reaches M through the board, of what the luminaire sends forward
+        "forward_power_w": forward,
+        "captured_power_w": captured,
+        "captured_power_fraction": captured / forward if forward else math.nan,
+        # §4: the far field's point source, fitted against the reconstruction
+        "far_field_photometric_centre_mm": [float(c) for c in centre],
+        "far_field_centre_offset_mm": float(zc - lum_z),
+        "window_rule": "rays from the luminaire cross S between the outer filter centres and M "
+        "inside its extent, and the mean of W(u)W(v) - 1 over the rays from a uniformly "
+        f"bright luminaire stays within {WEIGHT_TOLERANCE:g} (W = sum of the physical filters)",
         "photon_test": photon,
         "total_power_w": index["results"]["total_power_w"],
     }
