@@ -274,6 +274,63 @@ def test_light_headlight_peak_and_far_field_convergence(tmp_root):
     assert _centre_to_ring(img["truth"], img["r_mm"]) > 3.0
 
 
+def test_light_flashlight_light_outside_the_window(tmp_root):
+    """Issue 8 §1: the window hides light. The flashlight sends 28 % of its forward power past
+    the board or M (captured 71.7 %, test size, seed 21); on the lit plane (99 % of the
+    forward power) 35 % of the truth's power lies outside the window and the model misses 28 %
+    of it; the whole-plane error is about twice the window's (9.2 % against 4.9 % at 0.75 m)."""
+    v = _light("flashlight_bellq20", tmp_root)["validation"]
+    assert 0.6 < v["captured_power_fraction"] < 0.85, v["captured_power_fraction"]
+    for r in v["planes"]:
+        assert r["near_field_rel_rms_window"] == r["near_field_rel_rms"]
+        assert r["lit_plane_forward_power_fraction"] > 0.97, r
+        assert r["near_field_rel_rms_plane"] > 1.5 * r["near_field_rel_rms_window"], r
+        assert 0.15 < r["missing_power_fraction_outside_window"], r
+        assert (
+            r["missing_power_fraction_outside_window"] < (r["truth_power_fraction_outside_window"])
+        )
+
+
+def test_light_truth_noise_is_removed_and_the_disk_uses_its_closed_form(tmp_root):
+    """Issue 8 §3: against two independent truths the truth's own noise is measured and
+    removed (flashlight, test size: 4.9 % → 3.9 %, truth noise 2.9 %, at 0.75 m); the
+    Lambertian disk is compared with its closed form, which has no noise."""
+    for r in _light("flashlight_bellq20", tmp_root)["validation"]["planes"]:
+        assert 0.01 < r["truth_noise_rel_rms"] < 0.06, r
+        assert r["near_field_rel_rms_noise_corrected"] < r["near_field_rel_rms"], r
+        lo, hi = r["near_field_rel_rms_noise_corrected_ci95"]
+        assert lo <= r["near_field_rel_rms_noise_corrected"] <= hi, r
+        assert r["near_field_rel_rms_systematic"] <= r["near_field_rel_rms_noise_corrected"]
+    for r in _light("known_answer_disk", tmp_root)["validation"]["planes"]:
+        assert r["truth_source"].startswith("closed form"), r
+        assert r["truth_noise_rel_rms"] == 0.0
+        assert r["near_field_rel_rms_noise_corrected"] == pytest.approx(r["near_field_rel_rms"])
+
+
+def test_light_far_field_from_its_photometric_centre(tmp_root):
+    """Issue 8 §4: the flashlight's photometric centre, fitted to the reconstruction, lies
+    about 40 mm behind its front (the issue: 40 mm back cuts the far-field error at 0.75 m
+    from 11.7 % to 7.4 %); from there the far field is better at every plane up to 1.5 m, and
+    the near field still beats it up close."""
+    v = _light("flashlight_bellq20", tmp_root)["validation"]
+    assert -70.0 < v["far_field_centre_offset_mm"] < -20.0, v["far_field_centre_offset_mm"]
+    rows = _planes(_light("flashlight_bellq20", tmp_root))
+    for d in (250.0, 500.0, 750.0, 1500.0):
+        assert rows[d]["far_field_rel_rms_best"] < rows[d]["far_field_rel_rms"], rows[d]
+    assert rows[250.0]["near_field_advantage_vs_best_far_field"] > 2.0
+    assert rows[250.0]["near_field_advantage_vs_best_far_field"] == pytest.approx(
+        rows[250.0]["far_field_rel_rms_best"] / rows[250.0]["near_field_rel_rms"]
+    )
+
+
+def test_light_spot_sum_blender_renders_is_validated_at_every_distance(tmp_root):
+    """Issue 8 §5: the spot sum (eq. 6.13, what Blender renders) against the truth at every
+    plane, not only on M: at test size it is within 10 % of the exact model's error."""
+    for name in ("flashlight_bellq20", "headlight", "bike_light"):
+        for r in _light(name, tmp_root)["validation"]["planes"]:
+            assert r["spot_sum_rel_rms_window"] < 1.25 * r["near_field_rel_rms"] + 0.01, (name, r)
+
+
 # =============================================================================================
 # Slanted-edge scene claims (thesis ch. 4): each physical scene against a model or the thesis.
 # Self-contained; uses _run_scene's cache. Test size (resize "test"): 0.3 of the field, one
