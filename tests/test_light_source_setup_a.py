@@ -244,3 +244,25 @@ def test_setup_a_measured_cone_follows_the_sensors():
     z = 3 * D_MM
     want = 2 * (c + 13.5 * 3 + 0.5 * FILTER_MM * 2)
     assert reference_renders.measured_cone_size_mm(rig, z) == pytest.approx(want)
+
+
+def test_photon_budget_counts_what_setup_a_views_record():
+    """Issue 8 §1 under Setup A: the captured power is what some view's own sensor records,
+    counted by the capture's own splat; with one fixed sensor (the former accounting) the
+    corner views' light off that sensor would be missed or miscounted."""
+    from engine.rigs.light_source.validation_math import trace_budget
+
+    rig = _rig(luminaire={"distance_mm": 30.0, "power_w": 1.0})
+    assert sensor_follows_filter(rig)
+    grid = bases.make_grid("bellq", FILTER_MM, VIEWS)
+    plane = MeasurementPlane.centred(D_MM, SENSOR_MM, (12, 18))
+    lum = luminaires.preset_luminaire("lambertian_disk")
+    per_view = trace_budget(rig, lum, grid, plane, 200_000, np.random.default_rng(3), signed=True)
+    fixed = dict(rig, setup=dict(rig["setup"], type="B"))  # one sensor for every view
+    one_m = trace_budget(fixed, lum, grid, plane, 200_000, np.random.default_rng(3))
+    assert per_view.forward_w == pytest.approx(one_m.forward_w)
+    # every view sees the rays through its filter that reach its own 18 × 27 mm sensor: more
+    # than the rays all views would share on the one sensor behind the grid's centre
+    assert per_view.captured_w > 1.5 * one_m.captured_w  # measured 0.0398 vs 0.0207 W
+    assert per_view.captured_w <= per_view.forward_w
+    assert per_view.noise_light_field().sensor_follows_filter

@@ -72,10 +72,14 @@ class _Splat:
         self.u_lo, self.u_hi = _support(grid.u)
         self.v_lo, self.v_hi = _support(grid.v)
 
-    def add(self, o: np.ndarray, dr_: np.ndarray, w: np.ndarray) -> None:
-        """Splat escaping photons (origins, directions, powers) that pass the board."""
-        if not len(o):
-            return
+    def locate(self, o: np.ndarray, dr_: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where escaping photons (origins, directions) are recorded.
+
+        Returns ``inside`` (photons crossing S in the board's hole — and, with one M, landing
+        on it), and for those photons ``f2`` (their filter weights, one column per view that
+        may see them; 0 where that view's sensor misses them) and ``flat`` (the index of
+        view × pixel each weight goes to).
+        """
         d = self.plane.distance
         nt = self.plane.shape[1]
         nv = self.grid.shape[1]
@@ -89,7 +93,7 @@ class _Splat:
             i, j, on_m = self.plane.pixel_index(s, t)
             inside &= on_m
             pix = (i * nt + j)[inside][:, None, None]
-        u, v, s, t, w = u[inside], v[inside], s[inside], t[inside], w[inside]
+        u, v, s, t = u[inside], v[inside], s[inside], t[inside]
         iu, fu = _axis_weights(self.grid.u, u)
         iv, fv = _axis_weights(self.grid.v, v)
         if self.follows:  # each view's own sensor, centred behind its filter (§6.5.1)
@@ -102,11 +106,22 @@ class _Splat:
             pix = (pi * nt)[:, :, None] + pj[:, None, :]
         f2 = (fu[:, :, None] * fv[:, None, :]).reshape(len(u), -1)
         flat = (((iu * nv)[:, :, None] + iv[:, None, :]) * self.npix + pix).reshape(len(u), -1)
+        return inside, f2, flat
+
+    def add(self, o: np.ndarray, dr_: np.ndarray, w: np.ndarray) -> None:
+        """Splat escaping photons (origins, directions, powers (N, 3)) that pass the board."""
+        if not len(o):
+            return
+        inside, f2, flat = self.locate(o, dr_)
+        self.add_located(f2, flat, w[inside])
+
+    def add_located(self, f2: np.ndarray, flat: np.ndarray, w: np.ndarray) -> None:
+        """Splat photons already :meth:`locate`-d, with powers ``w`` (N, 3; may be signed)."""
         wm = w.mean(axis=1)[:, None] * f2
         n2 = self.nviews * self.npix
         self.acc2 += np.bincount(flat.ravel(), weights=(wm * wm).ravel(), minlength=n2)
         if self.parts == 2:  # the negative lobes go to the second film (§6.4.1)
-            flat += (f2 < 0) * n2
+            flat = flat + (f2 < 0) * n2
             f2 = np.abs(f2)
         self._histogram(flat.ravel(), f2, w)
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ...units import MM2_TO_M2
 from .bases import FilterBasis1D, FilterGrid
-from .photon_pass import _axis_weights, _support
+from .photon_pass import _Splat, _support
 from .reconstruction import LightField, MeasurementPlane
 
 #: Largest |bias| of the data's weight allowed inside the window: the mean of
@@ -212,10 +212,11 @@ class PhotonBudget:
     """Accumulates escaping photons of an independent trace of the luminaire.
 
     ``forward_w``: power leaving towards +z; ``captured_w``: the part that crosses S inside
-    the board's hole (the union of the acquisition filters' supports) and reaches M — what
-    the capture can record. With ``distances`` it also keeps, per plane, the power landing in
+    the board's hole (the union of the acquisition filters' supports) and reaches M — for
+    Setup A the sensor of a view whose filter passes it — what the capture can record. With ``distances`` it also keeps, per plane, the power landing in
     squares of growing half side (for the lit plane that holds 99 % of the forward power).
-    With ``signed`` it splats the photons with random signs through the filters onto M: the
+    With ``signed`` it splats the photons with random signs through the filters, as the
+    capture does (:class:`photon_pass._Splat`): the
     model of those images has zero mean and, per pixel, the variance the capture's photon
     noise gives the model (``Var = Σ_p c_p²`` for independent photons ``p``).
     """
@@ -227,19 +228,18 @@ class PhotonBudget:
         distances: list[float] = (),
         half_sizes: np.ndarray | None = None,
         signed: bool = False,
+        sensor_follows_filter: bool = False,
     ) -> None:
-        self.grid, self.plane = grid, plane
-        self.u_lo, self.u_hi = _support(grid.u)
-        self.v_lo, self.v_hi = _support(grid.v)
+        # the capture's own splat (photon_pass): the same board, filters and sensors (one M,
+        # or Setup A's sensor per view), so "captured" means what the capture can record
+        self.splat = _Splat(grid, plane, True, sensor_follows_filter)
+        self.sensor_follows_filter = sensor_follows_filter
         self.forward_w = 0.0
         self.captured_w = 0.0
         self.distances = list(distances)
         self.half_sizes = np.asarray(half_sizes if half_sizes is not None else [], float)
         self.in_square = np.zeros((len(self.distances), self.half_sizes.size))
         self.signed = signed
-        nu, nv = grid.shape
-        ns, nt = plane.shape
-        self.raw = np.zeros(nu * nv * ns * nt) if signed else None
 
     def add(self, o: np.ndarray, d: np.ndarray, w: np.ndarray, rng: np.random.Generator) -> None:
         if not len(o):
@@ -251,33 +251,22 @@ class PhotonBudget:
             r = np.maximum(np.abs(o[:, 0] + t * d[:, 0]), np.abs(o[:, 1] + t * d[:, 1]))
             idx = np.searchsorted(self.half_sizes, r)  # first square that holds the hit
             self.in_square[k] += np.cumsum(np.bincount(idx, wm, self.half_sizes.size + 1))[:-1]
-        tz = -o[:, 2] / d[:, 2]
-        u = o[:, 0] + tz * d[:, 0]
-        v = o[:, 1] + tz * d[:, 1]
-        s = u + d[:, 0] / d[:, 2] * self.plane.distance
-        t = v + d[:, 1] / d[:, 2] * self.plane.distance
-        i, j, inside = self.plane.pixel_index(s, t)
-        inside &= (u > self.u_lo) & (u < self.u_hi) & (v > self.v_lo) & (v < self.v_hi)
-        self.captured_w += float(wm[inside].sum())
-        if not self.signed:
-            return
-        nt = self.plane.shape[1]
-        nv = self.grid.shape[1]
-        npix = self.plane.shape[0] * nt
-        u, v, pix = u[inside], v[inside], (i * nt + j)[inside]
-        sign = np.where(rng.random(len(u)) < 0.5, -1.0, 1.0) * wm[inside]
-        iu, fu = _axis_weights(self.grid.u, u)
-        iv, fv = _axis_weights(self.grid.v, v)
-        f2 = (fu[:, :, None] * fv[:, None, :]).reshape(len(u), -1)
-        flat = ((iu * nv)[:, :, None] + iv[:, None, :]).reshape(len(u), -1) * npix + pix[:, None]
-        self.raw += np.bincount(flat.ravel(), (f2 * sign[:, None]).ravel(), self.raw.size)
+        inside, f2, flat = self.splat.locate(o, d)
+        seen = (f2 != 0).any(axis=1)  # some view records it
+        self.captured_w += float(wm[inside][seen].sum())
+        if self.signed:
+            sign = np.where(rng.random(int(inside.sum())) < 0.5, -1.0, 1.0) * wm[inside]
+            self.splat.add_located(f2, flat, np.repeat(sign[:, None], 3, axis=1))
 
     def noise_light_field(self) -> LightField:
         """The model of the signed images (W/m² per pixel of M, mono)."""
-        nu, nv = self.grid.shape
-        ns, nt = self.plane.shape
-        raw = self.raw.reshape(nu, nv, ns, nt) / self.plane.pixel_area_m2
-        return LightField.from_measurements(self.grid, self.plane, raw)
+        raw = self.splat.images()["raw"].mean(axis=-1)
+        return LightField.from_measurements(
+            self.splat.grid,
+            self.splat.plane,
+            raw,
+            sensor_follows_filter=self.sensor_follows_filter,
+        )
 
     def lit_half_size(self, k: int, fraction: float = 0.99) -> float:
         """Half side (mm) of the smallest tabulated square on plane ``k`` that holds
@@ -306,14 +295,16 @@ def trace_budget(
     """Trace ``photons`` photons of the luminaire (independent of the capture's photon pass)
     and count them in a :class:`PhotonBudget`."""
     from ...sim.runtime import mitsuba
-    from .luminaire_geometry import rig_offset
+    from .luminaire_geometry import rig_offset, sensor_follows_filter
     from .luminaires import scale_to_power, validate_luminaire
     from .photon_transport import MAX_DEPTH, Photons
 
     mi, _ = mitsuba(variant)
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
     tracer = Photons(mi, desc, rig_offset(rig), MAX_DEPTH)
-    budget = PhotonBudget(grid, plane, **budget_options)
+    budget = PhotonBudget(
+        grid, plane, sensor_follows_filter=sensor_follows_filter(rig), **budget_options
+    )
     done = 0
     batch = 1 << 18
     while done < photons:
