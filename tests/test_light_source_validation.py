@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from engine.errors import BadInput
-from engine.rigs.light_source import bases, stages, synthetic, validation_math
+from engine.rigs.light_source import bases, stages, synthetic, validation, validation_math
 from engine.rigs.light_source.farfield import far_field, far_field_irradiance
 from engine.rigs.light_source.reconstruction import LightField, MeasurementPlane
 
@@ -70,8 +70,8 @@ def test_window_keeps_out_the_edge_weight_bias():
     plane = MeasurementPlane.centred(750.0, (1200.0, 1200.0), (64, 64))
     src = synthetic.PinholePointSource(1.0, depth, depth / 2, math.inf)
     lf = LightField.from_measurements(grid, plane, src.measure(grid, plane))
-    old = stages.measured_window(lf, z, _rig(depth), (0.0, 0.0), rule="outer_centres")
-    new = stages.measured_window(lf, z, _rig(depth), (0.0, 0.0))
+    old = validation.measured_window(lf, z, _rig(depth), (0.0, 0.0), rule="outer_centres")
+    new = validation.measured_window(lf, z, _rig(depth), (0.0, 0.0))
     assert 0 < new < old
     assert _worst(lf, src, z, old) > 0.4  # measured 0.476
     assert _worst(lf, src, z, new) < 0.03  # measured 0.023
@@ -83,8 +83,8 @@ def test_window_for_a_disk_wider_than_the_unit_weight_zone():
     extent averages W, so the hidden bias is smaller, but the weight rule still halves it."""
     depth, z = 30.0, 745.0
     disk, lf = _disk_field(12.0, depth)
-    old = stages.measured_window(lf, z, _rig(depth), (12.0, 12.0), rule="outer_centres")
-    new = stages.measured_window(lf, z, _rig(depth), (12.0, 12.0))
+    old = validation.measured_window(lf, z, _rig(depth), (12.0, 12.0), rule="outer_centres")
+    new = validation.measured_window(lf, z, _rig(depth), (12.0, 12.0))
     assert 0 < new < old
     assert _worst(lf, disk, z, old) > 0.02  # measured 0.0225
     assert _worst(lf, disk, z, new) < 0.012  # measured 0.0100
@@ -227,9 +227,9 @@ def test_validate_refuses_a_capture_without_simulated_truth(small_capture, tmp_p
     )
     model = fit(cap_dir, tmp_path / "model")
     with pytest.raises(BadInput) as e:
-        stages.validate(Capture.open(cap_dir), model, None)
+        validation.validate(Capture.open(cap_dir), model, None)
     assert "no ground truth" in str(e.value) and "self_consistency" in str(e.value)
     assert main(["validate", str(cap_dir), str(model)]) == 2
-    report = stages.self_consistency(Capture.open(cap_dir), model)
+    report = validation.self_consistency(Capture.open(cap_dir), model)
     assert report["truth"] is None and report["photon_test"]["bins"] > 0
     assert 0.05 < report["captured_power_fraction"] < 0.9

@@ -28,16 +28,9 @@ from ..contract import RigKind
 from .figures import FIGURE_SPECS, scene_figures
 from .presets import PRESETS
 from .schema import SCHEMA
-from .stages import (
-    calibration,
-    check_rig,
-    fit,
-    plan_frames,
-    report,
-    resize,
-    simulate_frame,
-    validate,
-)
+from .stages import calibration, check_rig, fit, plan_frames, resize, simulate_frame
+from .validation import validate
+from .validation_report import report
 
 KIND = RigKind(
     name="light_source",
