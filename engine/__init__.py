@@ -7,27 +7,45 @@ functions (``engine.mtf``); see
 """
 
 import importlib
+import importlib.util
 
 __version__ = "0.1.0"
 
+# The verbs of engine/api.py (its __all__ is this list).
+API = (
+    "simulate",
+    "fit",
+    "validate",
+    "run",
+    "demo",
+    "doctor",
+    "load_rig",
+    "save_rig",
+    "dumps_rig",
+    "default_rig",
+)
+
 
 def __getattr__(name):
-    # The verbs (engine/api.py) and the rigs' own functions (engine.mtf ...), loaded on first
-    # use so that `import engine` stays cheap.
-    # import_module, not `from . import api`: that would look the name up here again.
-    if not name.startswith("_"):
+    # The verbs and the rigs' own functions (engine.mtf ...), loaded on first use so that
+    # `import engine` stays cheap. A submodule that is not a verb (`from . import rigs` inside
+    # the engine) is left to the import system: importing the API for it would be circular.
+    if name in API:
         api = importlib.import_module(".api", __name__)
         # Importing the API binds submodules of the same name (engine.doctor the module);
         # the package's attribute is the function, as the API promises.
-        globals().update({n: getattr(api, n) for n in api.__all__})
-        if name in api.__all__ or name in api.api_functions():
-            return getattr(api, name)
+        globals().update({n: getattr(api, n) for n in API})
+        return globals()[name]
+    if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is None:
+        functions = importlib.import_module(".rigs", __name__).api_functions()
+        if name in functions:
+            return functions[name]
     raise AttributeError(f"module 'engine' has no attribute {name!r}")
 
 
 def __dir__():
-    api = importlib.import_module(".api", __name__)
-    return sorted({*globals(), *api.__dir__()})
+    functions = importlib.import_module(".rigs", __name__).api_functions()
+    return sorted({*globals(), *API, *functions})
 
 
-__all__ = ["__version__"]
+__all__ = ["__version__", *API]

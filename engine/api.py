@@ -20,7 +20,7 @@ from .pipeline import demo, fit, run, simulate, validate
 from .rigfile import default_rig, dumps_rig, load_rig, save_rig
 from .rigs import api_functions
 
-__all__ = [
+__all__ = [  # the same names as engine.API
     "simulate",
     "fit",
     "validate",

@@ -206,17 +206,30 @@ def test_an_unknown_preset_is_refused_with_the_allowed_names():
         rigs.get_kind("slanted_edge").apply_preset(default_rig("slanted_edge"), "vi9100")
 
 
-def test_engine_package_exposes_the_api_functions_not_submodules():
+@pytest.mark.parametrize(
+    "first",
+    [
+        "import engine",
+        "from engine.pipeline import run",  # pipeline's `from . import rigs` must not loop
+        "import engine.cli",
+        "from engine.rigs import get_kind",
+        "from engine import mtf",
+    ],
+)
+def test_engine_package_exposes_the_api_functions_not_submodules(first):
     import subprocess
     import sys
 
     from conftest import ROOT
 
-    # A fresh interpreter: importing engine.api binds the submodule engine.doctor first.
+    # A fresh interpreter per import order: importing engine.api binds the submodule
+    # engine.doctor, and a submodule imported first must not pull the API in circularly.
     code = (
-        "import engine, inspect; assert inspect.isfunction(engine.mtf); "
-        "assert inspect.isfunction(engine.doctor) and inspect.isfunction(engine.doctor); "
-        "assert inspect.isfunction(engine.run); print('ok')"
+        f"{first}\nimport engine, engine.api, inspect\n"
+        "assert list(engine.API) == engine.api.__all__\n"
+        "assert inspect.isfunction(engine.mtf) and inspect.isfunction(engine.run)\n"
+        "assert inspect.isfunction(engine.doctor) and inspect.isfunction(engine.doctor)\n"
+        "print('ok')"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
