@@ -266,3 +266,9 @@ def test_photon_budget_counts_what_setup_a_views_record():
     assert per_view.captured_w > 1.5 * one_m.captured_w  # measured 0.0398 vs 0.0207 W
     assert per_view.captured_w <= per_view.forward_w
     assert per_view.noise_light_field().sensor_follows_filter
+    # the signed splat's images have the variance their photons give them: E[raw²] = Σ (w F)²
+    # = sigma² (random signs). A colour normalised by a signed sum (the first version) blew
+    # them up by ~10^290.
+    img = per_view.splat.images()
+    ratio = float(np.mean(img["raw"].mean(axis=-1) ** 2) / np.mean(img["sigma"] ** 2))
+    assert 0.8 < ratio < 1.25, ratio

@@ -127,7 +127,9 @@ class _Splat:
 
     def _histogram(self, flat: np.ndarray, f2: np.ndarray, w: np.ndarray) -> None:
         wmean = w.mean(axis=1)
-        chroma = w.sum(axis=0) / max(float(wmean.sum()), 1e-300)
+        # the batch's colour from |w|: the same for photon powers, and well defined for the
+        # signed weights of the capture-noise splat (validation_math.PhotonBudget)
+        chroma = np.abs(w).sum(axis=0) / max(float(np.abs(wmean).sum()), 1e-300)
         if self.one_colour or np.allclose(w, wmean[:, None] * chroma, rtol=1e-9, atol=0):
             # one colour in this batch (grey reflectors): one histogram, scaled per channel
             h = np.bincount(flat, weights=(f2 * wmean[:, None]).ravel(), minlength=self.size)
