@@ -74,10 +74,10 @@ def test_fit_plots_the_reconstruction_filter(tmp_path, monkeypatch):
 
     monkeypatch.setattr(reconstruction, "plot_geometric_error", record)
     monkeypatch.setattr(stages, "read_frames", lambda capture, rig: raw)
-    monkeypatch.setattr(stages, "load_rig_luminaire", lambda rig, root: {}, raising=False)
-    monkeypatch.setattr("engine.rigs.light_source.luminaires.luminaire_diameter_mm", lambda d: 24.0)
     monkeypatch.setattr("engine.rigs.light_source.model_io.write_light_model", lambda *a, **k: {})
     monkeypatch.setattr("engine.rigs.light_source.plots.plot_mosaic", lambda *a, **k: None)
-    capture = SimpleNamespace(rig=rig, rig_root=tmp_path, root=tmp_path, frames=[])
+    capture = SimpleNamespace(
+        rig=rig, rig_root=tmp_path, root=tmp_path, frames=[], index={"calibration": {}}
+    )
     stages.fit(capture, tmp_path, null_progress(), rig)
     assert list(seen["curves"])[0] == pytest.approx(15.0 / 750.0)
