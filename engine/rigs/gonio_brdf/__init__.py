@@ -1,0 +1,1 @@
+"""Gonio BRDF rig (thesis ch. 5): not yet registered; see docs/gonio-brdf.md."""
