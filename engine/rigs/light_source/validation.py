@@ -357,17 +357,23 @@ def _plane_row(st: _Setting, i: int, p: dict, zc: float, z_best: float, budget, 
     from .validation_math import noise_corrected_error, window_power_split
 
     truth = p["truth"]
-    far_centre = _far_on(st.ff, p["x"], p["z"], (st.front[0], st.front[1], zc))
-    best = (st.front[0], st.front[1], z_best)
-    far_best = _far_on(st.ff, p["x"], p["z"], best)
-    lit_far_best = _far_on(st.ff, p["xl"], p["z"], best)
+    # the far field's point source: at the front, at the photometric centre, at this plane's
+    # fitted centre (both fitted to the reconstruction); the baseline is the best of the three
+    # against the truth, so the near field is never compared with a worse far field than one
+    # could have had
+    candidates = {"front": st.lum_z, "photometric centre": zc, "fitted to this plane": z_best}
+    far_at = {k: _far_on(st.ff, p["x"], p["z"], (*st.front[:2], z)) for k, z in candidates.items()}
+    errors = {k: rel_rms(e, truth) for k, e in far_at.items()}
+    best_source = min(errors, key=errors.get)
+    far_centre, far_best = far_at["photometric centre"], far_at[best_source]
+    lit_far_best = _far_on(st.ff, p["xl"], p["z"], (*st.front[:2], candidates[best_source]))
     stats = noise_corrected_error(
         p["near"], p["t1"], p["t2"], np.random.default_rng([st.rig["seed"], 4409, i])
     )
     rms_t = float(np.sqrt(np.mean(truth.mean(axis=-1) ** 2)))
     cap_noise = float(np.sqrt(np.mean(p["noise"] ** 2) * noise_scale)) / rms_t
     near = rel_rms(p["near"], truth)
-    far_b = rel_rms(far_best, truth)
+    far_b = errors[best_source]
     split = window_power_split(p["lit_truth"], p["lit_near"], p["xl"], p["window_half"])
     row = {
         "completely_measured": bool(p["size"] / 2 <= p["window_half"] * (1 + 1e-9)),
@@ -391,7 +397,8 @@ def _plane_row(st: _Setting, i: int, p: dict, zc: float, z_best: float, budget, 
         # §4: from the one photometric centre, and from this distance's best centre
         "far_field_rel_rms_centre": rel_rms(far_centre, truth),
         "far_field_rel_rms_best": far_b,
-        "far_field_best_centre_offset_mm": float(z_best - st.lum_z),
+        "far_field_best_source": best_source,
+        "far_field_best_centre_offset_mm": float(candidates[best_source] - st.lum_z),
         "near_field_advantage_vs_best_far_field": far_b / near if near > 0 else math.nan,
         # §5
         "spot_sum_rel_rms_window": rel_rms(p["spot"], truth),

@@ -98,8 +98,9 @@ def report(capture, model_dir: Path, validation: dict, report_dir: Path) -> str:
         "Far field: the point source sits at the photometric centre fitted to the "
         "reconstruction (least squares over the planes, never the truth), "
         f"{validation['far_field_centre_offset_mm']:+.1f} mm from the luminaire front along "
-        "the axis (negative: behind it); the best far field moves it per distance (fitted "
-        "the same way, to that plane alone), the fairest baseline for the near field. The "
+        "the axis (negative: behind it). The best far field at a distance is the best of the "
+        "front, that centre and a centre fitted the same way to that plane alone (offset in "
+        "brackets), chosen against the truth: the fairest baseline for the near field. The "
         "systematic floor is the error with the truth's "
         "noise and the capture's photon noise (propagated into the model) removed.",
     ]
