@@ -133,7 +133,9 @@ def test_setup_a_photon_pass_point_source_rays():
         photons=1_500_000,
     )
     p = luminaires.PINHOLE
-    src = synthetic.PinholePointSource(1.0, 5.0 + p["source_depth"], 5.0 + p["plate_depth"], 3.0)
+    src = synthetic.PinholePointSource(
+        1.0, 5.0 + p["source_depth"], 5.0 + p["plate_depth"], p["radius"]
+    )
     own = _per_view(grid, plane, lambda g, pl: src.measure(g, pl, pixel_samples=8))
     est = res["raw"].mean(axis=-1)
     # inner pixels of the cone only (its hard edge cuts pixels; see test_light_source_sim)
