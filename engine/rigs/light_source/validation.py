@@ -83,11 +83,12 @@ def measured_window(
     return weight_window_half(lf.grid, z, depth, half_extent, geometric)
 
 
-def _plane_coords(lf, z: float, rig: dict, half_extent, res: int) -> tuple[np.ndarray, float]:
+def _plane_coords(window_half: float, z: float, rig: dict, res: int) -> tuple[np.ndarray, float]:
     """Pixel centres (mm, both axes) of the validation plane at ``z``: a square of side
-    ``validation.plane_size_mm``, or (0) the completely measured window."""
+    ``validation.plane_size_mm``, or (0) the completely measured window (half side
+    ``window_half``, from :func:`measured_window`)."""
     size_mm = rig["validation"]["plane_size_mm"]
-    half = size_mm / 2 if size_mm > 0 else measured_window(lf, z, rig, half_extent)
+    half = size_mm / 2 if size_mm > 0 else window_half
     if half <= 0:
         raise BadInput(
             f"[validation] distances_mm: at {z:g} mm from the filter plane no part of the plane "
@@ -301,8 +302,8 @@ def _photon_budget(st: _Setting, capture, zs: list[float]):
 def _truth_plane(st: _Setting, i: int, dist: float, z: float, budget, noise_lf) -> dict:
     """The window and the lit plane at one distance: two truths each, the model's predictions."""
     val = st.rig["validation"]
-    x, size = _plane_coords(st.lf, z, st.rig, st.half_extent, st.res)
     h_w = measured_window(st.lf, z, st.rig, st.half_extent)
+    x, size = _plane_coords(h_w, z, st.rig, st.res)
     rng = np.random.default_rng([st.rig["seed"], 3307, i])
     t1, t2, source = _truth_pair(st.rig, st.lum, st.disk, z, x, val["truth_photons"], rng)
     # the whole lit plane: the square holding 99 % of the forward power, at least the window,
@@ -510,7 +511,7 @@ def validate(capture, model_dir: Path, progress) -> dict:
     progress.update((steps - 1) / steps, "importance sampler test")
     table = PhotonTable.load(model_dir / index["results"]["files"]["photon_table"])
     z0 = rows[0]["z_from_filter_plane_mm"]
-    x, _ = _plane_coords(lf, z0, rig, st.half_extent, 16)
+    x, _ = _plane_coords(planes[0]["window_half"], z0, rig, 16)
     photon = _photon_test(table, lf, z0, x, x, np.random.default_rng([rig["seed"], 99]), 2_000_000)
     plots.plot_error_over_distance(
         rows, st.vdir / "error_over_distance.png", title=rig["name"], diameter_mm=st.diameter
