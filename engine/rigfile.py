@@ -33,7 +33,10 @@ class Field:
     """One key of a rig table.
 
     ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``path``, ``float_list``,
-    ``str_list``. ``path`` values are relative to the rig file's folder and may not leave it.
+    ``str_list``, ``table_list``. ``path`` values are relative to the rig file's folder and may
+    not leave it. A ``table_list`` is a TOML array of tables (``[[section.key]]``), each
+    checked against ``items`` (a table of fields of its own, which may hold a ``table_list``
+    again: ``[[section.key.sub]]``); its default is a list of such tables.
 
     ``active_when`` says in which rigs the key is used at all, as ``(("table.key", (value,
     ...)), ...)``: every named key must hold one of its values (``None``: always used). The
@@ -51,6 +54,7 @@ class Field:
     max_len: int | None = None
     label: str = ""
     active_when: tuple[tuple[str, tuple], ...] | None = None
+    items: dict[str, Field] | None = None
 
     @property
     def required(self) -> bool:
@@ -68,8 +72,11 @@ class Field:
             "path": "a relative path inside the rig file's folder",
             "float_list": "a list of numbers",
             "str_list": "a list of strings",
+            "table_list": "a list of tables",
         }
         text = names[self.kind]
+        if self.kind == "table_list" and self.items:
+            text += " (keys: " + ", ".join(self.items) + ")"
         if self.min is not None and self.max is not None:
             text += f" in [{_fmt(self.min)}, {_fmt(self.max)}]"
         elif self.min is not None:
@@ -140,6 +147,12 @@ def _type_problem(f: Field, value: Any) -> str | None:
                     return f.allowed()
             elif not isinstance(item, str) or (f.choices is not None and item not in f.choices):
                 return f.allowed()
+        return None
+    if f.kind == "table_list":
+        if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
+            return f.allowed()
+        if len(value) < f.min_len or (f.max_len is not None and len(value) > f.max_len):
+            return f.allowed() + f" with {f.min_len}..{f.max_len or 'any'} entries"
         return None
     raise ValueError(f"unknown field kind {f.kind!r}")
 
@@ -257,33 +270,7 @@ def validate_rig(data: Any, source: str = "<rig>", root: str | os.PathLike | Non
         table = data.get(section, {})
         if not isinstance(table, dict):
             continue
-        sec_out: dict[str, Any] = {}
-        for key in table:
-            if key not in fields:
-                close = difflib.get_close_matches(key, list(fields), n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
-                problems.append(
-                    f"{source}: [{section}] {key}: unknown key{hint} (allowed: {', '.join(fields)})"
-                )
-        for key, f in fields.items():
-            where = f"[{section}] {key}"
-            if key not in table:
-                if f.required:
-                    problems.append(
-                        f"{source}: {where}: missing required key (expected {f.allowed()})"
-                    )
-                else:
-                    sec_out[key] = copy.deepcopy(f.default)
-                continue
-            value = table[key]
-            why = _type_problem(f, value)
-            if why is None and f.kind == "path":
-                why = _path_problem(value, root_path)
-            if why is not None:
-                problem(where, value, why)
-                continue
-            sec_out[key] = _normalise(f, value)
-        out[section] = sec_out
+        out[section] = _validate_table(fields, table, f"[{section}]", source, root_path, problems)
 
     if problems:
         raise BadInput(problems)
@@ -291,6 +278,48 @@ def validate_rig(data: Any, source: str = "<rig>", root: str | os.PathLike | Non
         cross = kind.check(out)
         if cross:
             raise BadInput([f"{source}: {p}" for p in cross])
+    return out
+
+
+def _validate_table(
+    fields: dict[str, Field],
+    table: dict,
+    where_table: str,
+    source: str,
+    root_path: Path,
+    problems: list[str],
+) -> dict[str, Any]:
+    """One table's keys checked against ``fields`` (defaults filled); problems appended."""
+    out: dict[str, Any] = {}
+    for key in table:
+        if key not in fields:
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            problems.append(
+                f"{source}: {where_table} {key}: unknown key{hint} (allowed: {', '.join(fields)})"
+            )
+    for key, f in fields.items():
+        where = f"{where_table} {key}"
+        if key not in table:
+            if f.required:
+                problems.append(f"{source}: {where}: missing required key (expected {f.allowed()})")
+            else:
+                out[key] = copy.deepcopy(f.default)
+            continue
+        value = table[key]
+        why = _type_problem(f, value)
+        if why is None and f.kind == "path":
+            why = _path_problem(value, root_path)
+        if why is not None:
+            problems.append(f"{source}: {where} = {_show(value)}: expected {why}")
+            continue
+        if f.kind == "table_list":
+            out[key] = [
+                _validate_table(f.items or {}, item, f"{where}[{j}]", source, root_path, problems)
+                for j, item in enumerate(value)
+            ]
+            continue
+        out[key] = _normalise(f, value)
     return out
 
 
@@ -373,6 +402,20 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {type(value).__name__} to a rig file")
 
 
+def _dump_table(lines: list[str], header: str, fields: dict[str, Field], table: dict) -> None:
+    """``table``'s scalar keys under ``header``, then its arrays of tables (``[[header.k]]``)."""
+    lines.append("")
+    lines.append(header)
+    name = header.strip("[]")
+    for key, f in fields.items():
+        if key in table and f.kind != "table_list":
+            lines.append(f"{key} = {_toml_value(table[key])}")
+    for key, f in fields.items():
+        if key in table and f.kind == "table_list":
+            for item in table[key]:
+                _dump_table(lines, f"[[{name}.{key}]]", f.items or {}, item)
+
+
 def dumps_rig(rig: dict) -> str:
     """Serialise a validated rig to TOML text, tables and keys in schema order."""
     from .rigs import get_kind
@@ -380,12 +423,7 @@ def dumps_rig(rig: dict) -> str:
     kind = get_kind(rig["kind"])
     lines = [f"{k} = {_toml_value(rig[k])}" for k in TOP_LEVEL]
     for section, fields in kind.schema.items():
-        lines.append("")
-        lines.append(f"[{section}]")
-        table = rig.get(section, {})
-        for key in fields:
-            if key in table:
-                lines.append(f"{key} = {_toml_value(table[key])}")
+        _dump_table(lines, f"[{section}]", fields, rig.get(section, {}))
     return "\n".join(lines) + "\n"
 
 
