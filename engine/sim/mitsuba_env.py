@@ -179,8 +179,11 @@ def _candidates(requested: str, flavour: str) -> list[str]:
         order = ["llvm" + ad, "scalar_" + flavour]
     elif requested == "scalar":
         order = ["scalar_" + flavour]
-    else:
-        order = [requested]  # a full variant name
+    else:  # a full variant name, in the flavour asked for (llvm_ad_rgb -> llvm_ad_spectral)
+        for other in ("_rgb", "_spectral"):
+            if requested.endswith(other) and other != "_" + flavour:
+                requested = requested[: -len(other)] + "_" + flavour
+        order = [requested]
     return order
 
 
@@ -248,7 +251,14 @@ def _retry_with_newer_llvm(variant: str) -> ProbeResult | None:
 def load_mitsuba(requested: str | None = None, flavour: str = "rgb"):
     """Import mitsuba with a probed, usable variant set; returns the ``mitsuba`` module."""
     global _chosen
-    if _chosen is None or (requested not in (None, "auto") and requested != _chosen.variant):
+    # a new choice when none is made, another variant is named, or the flavour (rgb /
+    # spectral) of the one chosen is not the one asked for (the gonio-BRDF rig renders
+    # spectrally in a process whose other rigs render in RGB)
+    if (
+        _chosen is None
+        or (requested not in (None, "auto") and requested != _chosen.variant)
+        or not _chosen.variant.endswith("_" + flavour)
+    ):
         choice = choose_variant(requested, flavour)
         for note in choice.warnings:
             warnings.warn(note, RuntimeWarning, stacklevel=2)

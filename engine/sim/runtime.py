@@ -23,11 +23,12 @@ ProgressFn = Callable[[float, str], None] | None
 CancelFn = Callable[[], bool] | None
 
 
-def mitsuba(variant: str | None = None) -> tuple[Any, Any]:
-    """``(mitsuba, drjit)`` with the chosen variant set (see :mod:`.mitsuba_env`)."""
+def mitsuba(variant: str | None = None, flavour: str = "rgb") -> tuple[Any, Any]:
+    """``(mitsuba, drjit)`` with the chosen variant set (see :mod:`.mitsuba_env`);
+    ``flavour`` is ``"rgb"`` or ``"spectral"`` (the gonio-BRDF rig)."""
     from .mitsuba_env import load_mitsuba
 
-    mi = load_mitsuba(variant)
+    mi = load_mitsuba(variant, flavour)
     import drjit as dr
 
     return mi, dr

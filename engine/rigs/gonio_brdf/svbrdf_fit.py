@@ -157,9 +157,7 @@ def _texel_features(s: Samples, model: LafortuneModel, n_texels: int) -> np.ndar
         num = np.stack(
             [np.bincount(s.texel, part[:, k] * s.f[:, k] * w2, n_texels) for k in range(3)], 1
         )
-        den = np.stack(
-            [np.bincount(s.texel, part[:, k] ** 2 * w2, n_texels) for k in range(3)], 1
-        )
+        den = np.stack([np.bincount(s.texel, part[:, k] ** 2 * w2, n_texels) for k in range(3)], 1)
         feats.append(num / np.maximum(den, 1e-30))
     return np.concatenate(feats, axis=1)
 
@@ -171,8 +169,12 @@ def _two_means(x: np.ndarray, rng: np.random.Generator, rounds: int = 20) -> np.
     proj = xs @ vt[0]
     lab = (proj > np.median(proj)).astype(int)
     for _ in range(rounds):
-        c = np.stack([xs[lab == g].mean(0) if (lab == g).any() else xs[rng.integers(len(xs))]
-                      for g in (0, 1)])
+        c = np.stack(
+            [
+                xs[lab == g].mean(0) if (lab == g).any() else xs[rng.integers(len(xs))]
+                for g in (0, 1)
+            ]
+        )
         new = np.argmin(((xs[:, None, :] - c[None]) ** 2).sum(-1), axis=1)
         if np.array_equal(new, lab):
             break
@@ -207,8 +209,9 @@ def cluster(
         for c in range(len(models)):
             texels = assign == c
             sel = texels[s.texel]
-            out.append(fit_lafortune(s.subset(sel), lobes, seed + c) if sel.sum() > 20 else
-                       models[c])
+            out.append(
+                fit_lafortune(s.subset(sel), lobes, seed + c) if sel.sum() > 20 else models[c]
+            )
         return out
 
     def reassign():
