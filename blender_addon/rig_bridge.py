@@ -76,32 +76,49 @@ def sections(group) -> list[str]:
     return list(type(group).acqlab_sections)
 
 
+def _list_problems(fields: dict, table: dict, where: str, problems: list[str]) -> None:
+    for key, field in fields.items():
+        if field.kind == "table_list":
+            for j, item in enumerate(table.get(key, [])):
+                _list_problems(field.items or {}, item, f"{where} {key}[{j}]", problems)
+        elif field.kind.endswith("_list"):
+            why = _list_problem(table.get(key, []))
+            if why:
+                problems.append(f"{where} {key}: {why}")
+
+
+def _stage_table(sub, fields: dict, table: dict) -> None:
+    """Set the properties of one staged table (or one item of an array of tables)."""
+    for key, field in fields.items():
+        if key not in table:
+            continue
+        value = table[key]
+        if field.kind == "table_list":
+            coll = getattr(sub, prop_name(key))
+            coll.clear()
+            for item in value:
+                _stage_table(coll.add(), field.items or {}, item)
+            continue
+        if field.kind == "float_list":
+            value = ", ".join(repr(float(v)) for v in value)
+        elif field.kind == "str_list":
+            value = ", ".join(value)
+        elif field.kind == "float":
+            value = float(value)
+        setattr(sub, prop_name(key), value)
+
+
 def stage_rig(group, rig: dict, filepath: str | os.PathLike | None = None) -> None:
     """Copy a validated rig into its kind's staging group (``scene.acqlab.<kind>``)."""
-    problems = []
+    problems: list[str] = []
     for section in sections(group):
         sub = getattr(group, section)
-        for key, field in type(sub).acqlab_fields.items():
-            if field.kind.endswith("_list"):
-                why = _list_problem(rig[section].get(key, []))
-                if why:
-                    problems.append(f"[{section}] {key}: {why}")
+        _list_problems(type(sub).acqlab_fields, rig[section], f"[{section}]", problems)
     if problems:
         raise BadInput([f"{filepath or '<rig>'}: {p}" for p in problems])
     for section in sections(group):
         sub = getattr(group, section)
-        table = rig[section]
-        for key, field in type(sub).acqlab_fields.items():
-            if key not in table:
-                continue
-            value = table[key]
-            if field.kind == "float_list":
-                value = ", ".join(repr(float(v)) for v in value)
-            elif field.kind == "str_list":
-                value = ", ".join(value)
-            elif field.kind == "float":
-                value = float(value)
-            setattr(sub, prop_name(key), value)
+        _stage_table(sub, type(sub).acqlab_fields, rig[section])
     group.rig_name = rig["name"]
     group.seed = seed_to_blender(rig["seed"])
     group.source_json = json.dumps(rig)
@@ -141,25 +158,39 @@ def rig_dict(group, root: str | os.PathLike | None = None) -> dict:
     for section in sections(group):
         sub = getattr(group, section)
         before = original.get(section, {})
-        table = {}
-        for key, field in type(sub).acqlab_fields.items():
-            value = getattr(sub, prop_name(key))
-            if field.kind == "float":
-                old = before.get(key)
-                exact = isinstance(old, (int, float)) and not isinstance(old, bool)
-                value = float(old) if exact and f32(old) == f32(value) else shortest_f32(value)
-            elif field.kind == "float_list":
-                try:
-                    value = [float(v) for v in _split(value)]
-                except ValueError:
-                    value = _split(value)  # validation names the bad entry
-            elif field.kind == "str_list":
-                value = _split(value)
-            elif field.kind == "path":
-                value = _path_value(value, root_path)
-            table[key] = value
-        rig[section] = table
+        rig[section] = _table_dict(sub, type(sub).acqlab_fields, before, root_path)
     return rig
+
+
+def _table_dict(sub, fields: dict, before: dict, root_path: Path | None) -> dict:
+    """One staged table (or item of an array of tables) as rig-file values."""
+    table = {}
+    if not isinstance(before, dict):
+        before = {}
+    for key, field in fields.items():
+        value = getattr(sub, prop_name(key))
+        if field.kind == "table_list":
+            old = before.get(key)
+            old = old if isinstance(old, list) else []
+            value = [
+                _table_dict(item, field.items or {}, old[j] if j < len(old) else {}, root_path)
+                for j, item in enumerate(value)
+            ]
+        elif field.kind == "float":
+            old = before.get(key)
+            exact = isinstance(old, (int, float)) and not isinstance(old, bool)
+            value = float(old) if exact and f32(old) == f32(value) else shortest_f32(value)
+        elif field.kind == "float_list":
+            try:
+                value = [float(v) for v in _split(value)]
+            except ValueError:
+                value = _split(value)  # validation names the bad entry
+        elif field.kind == "str_list":
+            value = _split(value)
+        elif field.kind == "path":
+            value = _path_value(value, root_path)
+        table[key] = value
+    return table
 
 
 def staged_rig(group, root: str | os.PathLike | None = None, source: str | None = None) -> dict:

@@ -33,6 +33,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import (
     BoolProperty,
+    CollectionProperty,
     EnumProperty,
     FloatProperty,
     IntProperty,
@@ -151,8 +152,23 @@ def section_class_name(kind: str, section: str) -> str:
     return f"ACQLAB_PG_{kind}_{section}"
 
 
-def make_section_class(kind: str, section: str, fields: dict[str, Field]) -> type:
-    annotations = {prop_name(k): field_property(section, k, f) for k, f in fields.items()}
+def make_section_class(
+    kind: str, section: str, fields: dict[str, Field], _items: list[type] | None = None
+) -> type:
+    """The property group of one table; the item groups of its arrays of tables (``table_list``
+    fields, each a ``CollectionProperty``) are made first and appended to ``_items`` so that
+    they are registered before the group that holds them."""
+    items = _items if _items is not None else []
+    annotations = {}
+    for k, f in fields.items():
+        if f.kind == "table_list":
+            item_cls = make_section_class(kind, f"{section}_{k}", f.items or {}, items)
+            items.append(item_cls)
+            annotations[prop_name(k)] = CollectionProperty(
+                type=item_cls, name=display_name(k, f), description=_description(k, f, section)
+            )
+        else:
+            annotations[prop_name(k)] = field_property(section, k, f)
     return type(
         section_class_name(kind, section),
         (bpy.types.PropertyGroup,),
@@ -235,8 +251,9 @@ def build_classes(extras: dict[str, dict] | None = None) -> tuple[list[type], di
     kind_classes: dict[str, type] = {}
     for kind in rigs.kind_names():
         schema = rigs.get_kind(kind).schema
-        sections = {s: make_section_class(kind, s, fields) for s, fields in schema.items()}
-        classes += list(sections.values())
+        items: list[type] = []
+        sections = {s: make_section_class(kind, s, fields, items) for s, fields in schema.items()}
+        classes += items + list(sections.values())
         kind_cls = make_kind_class(kind, sections, (extras or {}).get(kind))
         classes.append(kind_cls)
         kind_classes[kind] = kind_cls
