@@ -2,12 +2,12 @@
 
 The object's mesh is unwrapped with xatlas into one atlas of ``atlas_px``² texels; each texel
 whose centre falls inside a chart triangle gets the 3D point, the face and the barycentric
-coordinates of that centre. The SVBRDF fit gathers, per texel, the radiance samples of every
-view (``resample.py``); weights are stored per texel (``model_io``).
+coordinates of that centre, and the shading normal there (the corner normals interpolated, as
+the renderer does for smooth meshes). The SVBRDF fit gathers, per texel, the radiance samples
+of every view (``resample.py``); weights are stored per texel (``model_io``).
 
 Convention (docs/gonio-brdf-interfaces.md): u right, v up; texel row i, column j has its
-centre at ``u = (j + 0.5)/W, v = 1 − (i + 0.5)/H``. Normals are the faces' geometric normals:
-the simulation renders flat triangles, so the shading normal is the geometric one.
+centre at ``u = (j + 0.5)/W, v = 1 − (i + 0.5)/H``.
 """
 
 from __future__ import annotations
@@ -54,8 +54,18 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
-def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, padding: int = 2) -> Atlas:
-    """xatlas unwrap of a triangle mesh into a ``size``² atlas, then :func:`rasterise`."""
+def unwrap(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    size: int,
+    padding: int = 2,
+    corner_normals: np.ndarray | None = None,
+) -> Atlas:
+    """xatlas unwrap of a triangle mesh into a ``size``² atlas, then :func:`rasterise`.
+
+    ``corner_normals`` (F, 3, 3): the shading normal at each face corner (smooth shading, as
+    the renderer interpolates them); default the faces' geometric normals.
+    """
     import xatlas
 
     v = np.ascontiguousarray(vertices, np.float32)
@@ -80,11 +90,17 @@ def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, padding: int = 2)
         np.asarray(uvs, float),
         vm,
         size,
+        corner_normals,
     )
 
 
 def rasterise(
-    vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, vmapping: np.ndarray, size: int
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    uv: np.ndarray,
+    vmapping: np.ndarray,
+    size: int,
+    corner_normals: np.ndarray | None = None,
 ) -> Atlas:
     """Texel centres → (face, barycentrics, point, normal) of the atlas triangle under them."""
     H = W = int(size)
@@ -125,7 +141,12 @@ def rasterise(
         + b[:, 1:2] * vertices[fsel[:, 1]]
         + b[:, 2:3] * vertices[fsel[:, 2]]
     )
-    normal[cov] = normals[tface[cov]]
+    if corner_normals is None:
+        normal[cov] = normals[tface[cov]]
+    else:
+        cn = np.asarray(corner_normals, float)[tface[cov]]  # (n, 3 corners, 3)
+        nn = (b[:, :, None] * cn).sum(axis=1)
+        normal[cov] = nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-300)
     return Atlas(
         np.asarray(vertices, float),
         np.asarray(faces, np.int64),

@@ -87,13 +87,15 @@ def chart_rates(dn_images: list[np.ndarray], times: list[float], calib: dict) ->
     merged = cam.merge_hdr([np.asarray(d, float) for d in dn_images], list(times))
     rates = merged / cam.full_well_e  # fraction of full well per second
     out = []
-    for name, (r0, r1, c0, c1) in zip(chart["patch_names"], chart["patch_boxes_px"], strict=True):
-        block = rates[r0 : r1 + 1, c0 : c1 + 1].reshape(-1, 3)
+    idx = chart["patch_index"]
+    boxes = [chart["patch_boxes_px"][i] for i in idx]
+    for name, (r0, r1, c0, c1) in zip(chart["patch_names"], boxes, strict=True):
+        block = rates[r0:r1, c0:c1].reshape(-1, 3)  # end-exclusive boxes (chart_layout)
         if block.size == 0:
             raise BadInput(f"chart: patch {name!r} has no pixels in the chart capture")
         out.append(block.mean(axis=0))
     rates = np.asarray(out)
-    centres = np.asarray(chart["patch_centres_mm"], float)
+    centres = np.asarray(chart["patch_centres_mm"], float)[idx]
     normal = np.asarray(chart["normal"], float)
     g = irradiance_factor(centres, normal, chart["light_mm"])
     g0 = irradiance_factor(np.asarray(chart["centre_mm"], float), normal, chart["light_mm"])
@@ -101,12 +103,9 @@ def chart_rates(dn_images: list[np.ndarray], times: list[float], calib: dict) ->
 
 
 def reference_xyz(calib: dict) -> np.ndarray:
-    """The patches' XYZ under D50 (the spectrophotometer's values), white Y = 1."""
+    """The used patches' XYZ under D50 (the spectrophotometer's values), white Y = 1."""
     chart = calib["chart"]
-    xyz = colour_chart.chart_xyz("D50", calib["chart"]["chart"])
-    names = colour_chart.patch_names(calib["chart"]["chart"])
-    idx = [names.index(n) for n in chart["patch_names"]]
-    return xyz[idx]
+    return np.asarray(chart["reference_xyz_d50"], float)[chart["patch_index"]]
 
 
 def float_path(rates: np.ndarray, xyz: np.ndarray, key: str, names: list[str]) -> ColourPath:

@@ -26,7 +26,7 @@ def _colour_paths(capture, calib: dict, rig: dict, model_dir: Path) -> dict[str,
     dn = read_frame_images(capture, "chart")
     rates = cp.chart_rates(dn, times, calib)
     names = calib["chart"]["patch_names"]
-    xyz = np.asarray(calib["chart"]["reference_xyz_d50"], float)
+    xyz = cp.reference_xyz(calib)
     paths = {key: cp.float_path(rates, xyz, key, names) for key in METHODS}
     paths["uncalibrated"] = cp.uncalibrated_path(rates, xyz, names)
     want = rig["fit"]["characterisation"]
@@ -59,7 +59,7 @@ def icc_path(dn, times, calib, rates, xyz, names, model_dir: Path) -> cp.ColourP
             np.array(
                 [
                     lin[r0 : r1 + 1, c0 : c1 + 1].reshape(-1, 3).mean(0)
-                    for r0, r1, c0, c1 in chart["patch_boxes_px"]
+                    for r0, r1, c0, c1 in (chart["patch_boxes_px"][i] for i in chart["patch_index"])
                 ]
             )
         )
@@ -182,9 +182,11 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
     from .stages import read_frame_images
 
     fitcfg = rig["fit"]
-    mesh = objects.build_object(rig, capture.rig_root)
+    mesh = objects.build_object(rig, capture.rig_root, segments=rig["object"]["segments"])
     progress.update(0.08, "unwrapping the object (xatlas)")
-    at = atlas_mod.unwrap(mesh.vertices, mesh.faces, fitcfg["atlas_px"])
+    at = atlas_mod.unwrap(
+        mesh.vertices, mesh.faces, fitcfg["atlas_px"], corner_normals=corner_normals(mesh)
+    )
     mi, _ = mitsuba(None, "spectral")
     geo = resample.geometry_scene(mi, mesh.vertices, mesh.faces)
     chart = calib["chart"]
@@ -270,6 +272,24 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
         results[tag] = info
     write_json(model_dir / "fit_views.json", {"views": counts, "unresolved_pixels": unresolved})
     return {"fit": results, "views_used": len(fit_views)}
+
+
+def corner_normals(mesh) -> np.ndarray:
+    """(F, 3, 3) smooth normals at each face corner, per region as the renderer makes them
+    (each region is its own mesh there, its vertex normals from its own faces)."""
+    from . import objects
+
+    out = np.zeros((len(mesh.faces), 3, 3))
+    for r in range(len(mesh.region_names)):
+        sel = mesh.face_region == r
+        if not sel.any():
+            continue
+        f = mesh.faces[sel]
+        used, inv = np.unique(f, return_inverse=True)
+        inv = inv.reshape(-1, 3)
+        vn = objects.vertex_normals(np.asarray(mesh.vertices, float)[used], inv)
+        out[sel] = vn[inv]
+    return out
 
 
 def _material_count(rig: dict) -> int:

@@ -9,10 +9,10 @@ configurations, including near-mirror ones), its elevation stratified in the lig
 All of it is seeded by the rig only. The last ``views.holdout`` views are held out of the fit
 (the fig. 5.3 analogue).
 
-The chart capture: the 24-patch chart lies flat at the origin (normal +z, 6 columns × 4 rows,
-patch ``chart.patch_mm``, gaps of a quarter patch), photographed straight from above at the
-camera distance and lit from 45° elevation at the light distance (the 45/0 geometry of a
-spectrophotometer).
+The chart capture: the 24-patch chart lies flat at the origin facing the camera
+(``simulate.chart_layout``: 6 columns × 4 rows, patch ``chart.patch_mm``, gaps of a quarter
+patch), photographed straight from above at the camera distance and lit from 45° elevation at
+the light distance (the 45/0 geometry of a spectrophotometer).
 """
 
 from __future__ import annotations
@@ -24,8 +24,6 @@ import numpy as np
 from ...camera import PinholeCamera, look_at_camera
 
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
-CHART_ROWS, CHART_COLS = 4, 6
-GAP_FRACTION = 0.25
 
 
 def _sphere(distance: float, azimuth: float, elevation: float) -> np.ndarray:
@@ -99,57 +97,12 @@ def camera_from_json(data: dict) -> PinholeCamera:
     )
 
 
-def chart_layout(rig: dict, names: list[str]) -> dict:
-    """The chart's geometry: patch centres and corners (mm), camera and light, pixel boxes."""
-    p = rig["chart"]["patch_mm"]
-    pitch = p * (1.0 + GAP_FRACTION)
-    centres, corners = [], []
-    for r in range(CHART_ROWS):
-        for c in range(CHART_COLS):
-            x = (c - (CHART_COLS - 1) / 2.0) * pitch
-            y = ((CHART_ROWS - 1) / 2.0 - r) * pitch
-            centres.append([x, y, 0.0])
-            h = p / 2.0
-            corners.append(
-                [[x - h, y - h, 0.0], [x + h, y - h, 0.0], [x + h, y + h, 0.0], [x - h, y + h, 0.0]]
-            )
-    cam_pos = np.array([0.0, 0.0, rig["camera"]["distance_mm"]])
-    camera = camera_at(rig, cam_pos)
-    d = rig["light"]["distance_mm"]
-    light = _sphere(d, math.radians(-90.0), math.radians(45.0))
-    boxes = []
-    for quad in corners:
-        px, _ = camera.project(np.asarray(quad))
-        c0, c1 = px[:, 0].min(), px[:, 0].max()
-        r0, r1 = px[:, 1].min(), px[:, 1].max()
-        # the inner half of each patch: away from its edges and the board's pixels
-        cm, rm, cw, rw = (c0 + c1) / 2, (r0 + r1) / 2, (c1 - c0) / 4, (r1 - r0) / 4
-        boxes.append(
-            [
-                int(math.ceil(rm - rw)),
-                int(math.floor(rm + rw)),
-                int(math.ceil(cm - cw)),
-                int(math.floor(cm + cw)),
-            ]
-        )
-    board = [
-        CHART_COLS * pitch + p * GAP_FRACTION,
-        CHART_ROWS * pitch + p * GAP_FRACTION,
-    ]
-    return {
-        "patch_names": list(names),
-        "rows": CHART_ROWS,
-        "cols": CHART_COLS,
-        "patch_mm": p,
-        "board_mm": board,
-        "centre_mm": [0.0, 0.0, 0.0],
-        "normal": [0.0, 0.0, 1.0],
-        "patch_centres_mm": centres,
-        "patch_corners_mm": corners,
-        "camera": camera.to_json(),
-        "light_mm": [float(x) for x in light],
-        "patch_boxes_px": boxes,
-    }
+def chart_pose(rig: dict) -> tuple[PinholeCamera, np.ndarray]:
+    """The chart capture's camera (straight above the chart at the camera distance) and light
+    (45° elevation at the light distance): the 45/0 geometry."""
+    camera = camera_at(rig, np.array([0.0, 0.0, rig["camera"]["distance_mm"]]))
+    light = _sphere(rig["light"]["distance_mm"], math.radians(-90.0), math.radians(45.0))
+    return camera, light
 
 
 def irradiance_factor(points: np.ndarray, normals: np.ndarray, light_mm) -> np.ndarray:

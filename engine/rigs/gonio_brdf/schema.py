@@ -100,8 +100,8 @@ SCHEMA = {
             active_when=(("object.preset", ("mesh",)),),
         ),
         "size_mm": Field("float", 150.0, 1.0, 5000.0, doc="largest extent of the object"),
-        "detail": Field(
-            "int", 2, 0, 5, doc="tessellation level of the preset objects (triangles ~ 4^detail)"
+        "segments": Field(
+            "int", 32, 8, 256, doc="tessellation of the preset objects (segments around)"
         ),
         "materials": Field(
             "table_list",

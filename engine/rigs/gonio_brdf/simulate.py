@@ -127,7 +127,11 @@ def _render(mi, shapes: dict, cam, light_mm, intensity, bands, spp, seed) -> np.
 def object_shapes(mi, rig: dict, rig_root, obj: objects.ObjectMesh | None = None) -> dict:
     """The object's regions as Mitsuba meshes with their BSDFs (``obj`` overrides the rig's)."""
     materials.register_plugins(mi)
-    mesh = obj if obj is not None else objects.build_object(rig, rig_root)
+    mesh = (
+        obj
+        if obj is not None
+        else objects.build_object(rig, rig_root, segments=rig.get("object", {}).get("segments"))
+    )
     mats = _materials_by_region(rig, mesh.region_names)
     shapes = {}
     for r, (name, mat) in enumerate(zip(mesh.region_names, mats, strict=True)):

@@ -11,7 +11,6 @@ same data is also fitted without colour management (camera RGB as sRGB, fig. 5.1
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -101,15 +100,21 @@ def _patch_names(rig: dict) -> list[str]:
 
 def calibration(rig: dict) -> dict:
     """What the lab calibrates: poses, intrinsics, light positions, SPDs, exposure times."""
-    from . import colour_chart
+    from . import simulate
 
     cam = rig["camera"]
     names = _patch_names(rig)
-    chart = poses.chart_layout(rig, names)
-    all_names = colour_chart.patch_names(rig["chart"]["chart"])
-    xyz = colour_chart.chart_xyz("D50", rig["chart"]["chart"])
+    chart_cam, chart_light = poses.chart_pose(rig)
+    chart = simulate.chart_layout(rig, chart_cam, chart_light, patch_mm=rig["chart"]["patch_mm"])
     chart["chart"] = rig["chart"]["chart"]
-    chart["reference_xyz_d50"] = [xyz[all_names.index(n)].tolist() for n in names]
+    from . import colour_chart
+
+    all_names = colour_chart.patch_names(rig["chart"]["chart"])
+    idx = [all_names.index(n) for n in names]
+    chart["patch_names"] = names
+    chart["patch_index"] = idx
+    corners = np.asarray(chart["patch_corners_mm"], float)
+    chart["patch_centres_mm"] = corners.mean(axis=1).tolist()
     return {
         "object_at": "origin (bounding-box centre), z up",
         "exposure_times_s": exposure_times(rig),
@@ -127,6 +132,44 @@ def calibration(rig: dict) -> dict:
     }
 
 
+def sim_rig(rig: dict) -> dict:
+    """The rig as the simulator reads it: ``materials`` at the top, one per region, a blended
+    material carrying its partner as ``second`` (weighted by the object's vertex weight)."""
+    import copy
+
+    mats = {m["name"]: m for m in rig["object"]["materials"]}
+    out = copy.deepcopy(rig)
+    resolved = []
+    for m in rig["object"]["materials"]:
+        if not m["region"]:
+            continue
+        r = _material_table(m)
+        if m["blend_with"]:
+            r["second"] = _material_table(mats[m["blend_with"]])
+            r["weight_texture"] = "vertex_weight"
+        resolved.append(r)
+    out["materials"] = resolved
+    return out
+
+
+def _material_table(m: dict) -> dict:
+    """One material as the simulator's table (only the keys its model uses)."""
+    out = {"name": m["name"], "region": m["region"], "gloss_model": m["gloss_model"]}
+    if m["gloss_model"] == "lafortune":
+        out["kd"] = list(m["kd"])
+        out["lobes"] = [dict(lobe) for lobe in m["lobes"]]
+    else:
+        out["reflectance"] = m["reflectance"]
+        out["roughness"] = m["roughness"]
+        out["specular"] = m["specular"]
+    return out
+
+
+def material_tables(rig: dict) -> dict[str, dict]:
+    """Every material by name in the simulator's form (blended partners included alone)."""
+    return {m["name"]: _material_table(m) for m in rig["object"]["materials"]}
+
+
 def spectral_variant(variant: str | None) -> str | None:
     if variant and variant.endswith("_rgb"):
         return variant[: -len("_rgb")] + "_spectral"
@@ -136,15 +179,18 @@ def spectral_variant(variant: str | None) -> str | None:
 def signal_scale(rig: dict) -> float:
     """e⁻/s per specfilm unit: a white diffuser facing the light at its distance reaches
     ``views.white_level`` of the full well in the shortest exposure (camera green)."""
-    from . import spectra
+    from . import sensor, spectra
 
-    spd = spectra.light_spd(rig["light"]["spd"])
-    sens = spectra.camera_sensitivities(rig["camera"]["sensitivities"])
-    d = rig["light"]["distance_mm"]
-    green = float(spectra.integrate(spd, sens[1]))
-    white = green / (math.pi * d * d)
-    t0 = exposure_times(rig)[0]
-    return rig["views"]["white_level"] * rig["camera"]["full_well_e"] / (t0 * white)
+    return float(
+        sensor.signal_scale(
+            spectra.light_spd(rig["light"]["spd"]),
+            spectra.camera_sensitivities(rig["camera"]["sensitivities"]),
+            rig["light"]["distance_mm"],
+            rig["camera"]["full_well_e"],
+            rig["views"]["white_level"],
+            exposure_times(rig)[0],
+        )
+    )
 
 
 def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | None) -> dict:
@@ -157,10 +203,10 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
     spp = rig["camera"]["spp"]
     var = spectral_variant(variant)
     if frame["type"] == "chart":
-        signal = simulate.render_chart(rig, calib, var, spp, prog)
+        signal = simulate.render_chart(rig, calib, var, spp, prog, seed=rig["seed"])
     else:
         view = calib["views"][frame["index"] - 1]
-        signal = simulate.render_view(rig, calib, view, var, spp, prog)
+        signal = simulate.render_view(sim_rig(rig), calib, view, var, spp, prog, capture.rig_root)
     signal = np.asarray(signal, float) * signal_scale(rig)
     rng = np.random.default_rng([rig["seed"], RNG_STREAM_SENSOR, frame["index"]])
     times = calib["exposure_times_s"]
@@ -214,8 +260,8 @@ def report(capture, model_dir, validation: dict, report_dir) -> str:
 SIZES = {
     # test: the regression tests (a few seconds a scene); demo: `make demo` (the whole demo
     # stays within about 20 minutes on 2 cores); full: the rig as written.
-    "test": {"views": 12, "px": 96, "spp": 8, "atlas": 128, "detail": 1},
-    "demo": {"views": 16, "px": 128, "spp": 16, "atlas": 192, "detail": 2},
+    "test": {"views": 12, "px": 96, "spp": 8, "atlas": 128, "segments": 16},
+    "demo": {"views": 16, "px": 128, "spp": 16, "atlas": 192, "segments": 24},
 }
 
 
@@ -235,6 +281,6 @@ def resize(rig: dict, size: str) -> dict:
     c["height_px"] = max(16, int(round(c["height_px"] * scale)))
     c["spp"] = min(c["spp"], s["spp"])
     out["fit"]["atlas_px"] = min(out["fit"]["atlas_px"], s["atlas"])
-    out["object"]["detail"] = min(out["object"]["detail"], s["detail"])
+    out["object"]["segments"] = min(out["object"]["segments"], s["segments"])
     out["validation"]["holdout_spp"] = min(out["validation"]["holdout_spp"], 4 * s["spp"])
     return out

@@ -298,7 +298,7 @@ def validate_model(capture, model_dir: Path, progress) -> dict:
     progress.update(0.05, "validation: reading the model")
     model = model_io.read_svbrdf_model(model_dir)
     unc_model = model_io.read_svbrdf_model(model_dir / "uncalibrated")
-    mesh = objects.build_object(rig, root)
+    mesh = objects.build_object(rig, root, segments=rig["object"]["segments"])
     tex = _Texels(model, model_dir, mesh)
     progress.update(0.15, "validation: the 45/0 spectrophotometer table (Table 5.1)")
     out.update(spectro_table(rig, root, model, mesh, tex))
