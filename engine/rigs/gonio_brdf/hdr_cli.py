@@ -1,0 +1,544 @@
+"""The ``hdr`` verb of ``python -m engine``: merge an exposure series of image files to one EXR.
+
+::
+
+    python -m engine hdr IMAGES... --times T1,T2,... --out OUT.exr
+        [--method thesis|robertson] [--response linear|recover|FILE.csv]
+        [--colour none|PROFILE.icc|CHAR.json] [--saturation F] [--dark F]
+        [--save-response FILE.csv]
+
+Inputs: PNG, TIFF or EXR (:mod:`.images`), one per exposure time, all of one size, channel
+count and bit depth; alpha channels are ignored. Grey files are merged as one channel and
+written as R = G = B (a colour conversion needs RGB).
+
+- ``--response``: how device codes become linear values.
+  ``linear``: code / max code (the default of the thesis method; float EXR inputs are linear
+  already and allow only this). ``recover``: Robertson et al.'s recovery from the series
+  itself (:mod:`.robertson`; the default of the robertson method). ``FILE``: a response table
+  (:func:`read_response_table`). ``--save-response FILE`` writes the table that was used.
+- ``--method thesis``: §5.3 — the validity rule on device values (a sample is dropped if any
+  channel ≥ ``--saturation`` × max code or all channels ≤ ``--dark`` × max code), the
+  conversion to XYZ (Y 0..100), eq. 5.2 (:func:`.hdr.merge_device_images`). The thesis
+  weight needs values on 0..100: a table response is divided by its value at the top code.
+  ``--method robertson``: per channel x = Σ w t I / Σ w t² (:mod:`.robertson`) on the codes,
+  with the same validity rule (a dropped sample counts in no channel); the colour conversion
+  is applied to the merged linear RGB.
+- ``--colour none``: no colour conversion; the output is linear device RGB. With the thesis
+  method the merge then runs eq. 5.1-5.2 on device RGB with the channel mean
+  P = (R+G+B)/3 as the luminance proxy (×100 for the weight) and r = R/(R+G+B),
+  g = G/(R+G+B) as the chromaticities: device RGB has no defined luminance, and the mean
+  favours no channel, so a well-exposed saturated colour (a pure red patch) still gets a
+  weight (green alone would give it almost none). ``CHAR.json``: a float characterisation
+  (:mod:`.characterisation_io`) → XYZ. ``PROFILE.icc`` / ``.icm``: an ICC input profile
+  through ``icc.device_to_pcs_xyz`` (XYZ, D50 PCS).
+
+Output: ``OUT.exr`` float32, NaN where a pixel is unresolved (no usable sample); XYZ is
+stored in the R, G, B channels with the OpenEXR XYZ chromaticities and a comment saying so;
+``OUT.json`` beside it: the units, the method, the masks' counts (unresolved, too bright,
+too dark), per-image usable samples, the recovery's iterations. Units: linear device value
+per second (1 = the full-scale code in 1 s; a recovered response: its value at the middle
+code = 1, OpenCV's normalisation), XYZ with Y on the thesis' 0..100 scale per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ...atomic import write_json, write_text
+from ...errors import BadInput
+from ..contract import RigVerb
+from . import hdr, robertson
+from .images import XYZ_CHROMATICITIES, Image, read_image, write_exr
+
+METHODS = ("thesis", "robertson")
+RESPONSE_HEADER = "# acqlab inverse camera response"
+
+# --- the response table ----------------------------------------------------------------------
+#
+# CSV, one row per code 0..L−1 (L = 2**bits of the images: 256 for 8-bit, 65536 for 16-bit),
+# a header row ``code,R,G,B`` (or ``code,value`` for grey; one value column is applied to
+# every channel), lines starting with # are comments. Values: the inverse response I(code),
+# linear, finite, ≥ 0, non-decreasing along the codes; any scale (Robertson's recovery writes
+# I(L/2) = 1).
+
+
+def write_response_table(path, inverse_response: np.ndarray, note: str = "") -> Path:
+    inv = np.asarray(inverse_response, dtype=float)
+    if inv.ndim == 1:
+        inv = inv[:, None]
+    names = ["value"] if inv.shape[1] == 1 else ["R", "G", "B"][: inv.shape[1]]
+    lines = [RESPONSE_HEADER + (f": {note}" if note else "")]
+    lines.append("code," + ",".join(names))
+    for m, row in enumerate(inv):
+        lines.append(f"{m}," + ",".join(f"{v:.9g}" for v in row))
+    write_text(path, "\n".join(lines) + "\n")
+    return Path(path)
+
+
+def read_response_table(path, levels: int, channels: int, option: str = "--response") -> np.ndarray:
+    """(levels, channels) inverse response from a CSV table (BadInput on any problem)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"{option} {p}: cannot be read as a text table ({exc})") from exc
+    rows = [ln.strip() for ln in text.splitlines()]
+    rows = [r for r in rows if r and not r.startswith("#")]
+    if not rows or not rows[0].lower().startswith("code"):
+        raise BadInput(
+            f"{option} {p}: expected a header row 'code,R,G,B' (or 'code,value') and one row "
+            f"per code 0..{levels - 1}"
+        )
+    ncol = len(rows[0].split(","))
+    if ncol not in (2, 4):
+        raise BadInput(f"{option} {p}: header {rows[0]!r}; expected 'code,R,G,B' or 'code,value'")
+    data = []
+    for k, r in enumerate(rows[1:], start=1):
+        parts = r.split(",")
+        try:
+            vals = [float(v) for v in parts]
+        except ValueError:
+            raise BadInput(f"{option} {p}: row {k} {r!r} is not numbers") from None
+        if len(vals) != ncol:
+            raise BadInput(f"{option} {p}: row {k} has {len(vals)} columns; the header has {ncol}")
+        data.append(vals)
+    table = np.asarray(data, dtype=float).reshape(-1, ncol)
+    problems = []
+    if table.shape[0] != levels or not np.array_equal(table[:, 0], np.arange(table.shape[0])):
+        problems.append(
+            f"{option} {p}: has {table.shape[0]} rows with codes "
+            f"{_span(table[:, 0])}; the images have {levels} codes: expected codes 0..{levels - 1} "
+            "in order"
+        )
+    inv = table[:, 1:]
+    if not np.all(np.isfinite(inv)) or (inv < 0).any():
+        problems.append(f"{option} {p}: values must be finite and ≥ 0")
+    elif (np.diff(inv, axis=0) < 0).any():
+        m, c = np.argwhere(np.diff(inv, axis=0) < 0)[0]
+        problems.append(
+            f"{option} {p}: not monotonic: channel {c} falls from {inv[m, c]!r} at code {m} "
+            f"to {inv[m + 1, c]!r} at code {m + 1}; an inverse response is non-decreasing"
+        )
+    elif not inv[-1].min() > 0:
+        problems.append(f"{option} {p}: the value at the top code is 0 in some channel")
+    if problems:
+        raise BadInput(problems)
+    if inv.shape[1] == 1:
+        inv = np.repeat(inv, channels, axis=1)
+    elif channels == 1:
+        raise BadInput(f"{option} {p}: has 3 channels; the images are grey (use 'code,value')")
+    return inv
+
+
+def _span(codes: np.ndarray) -> str:
+    return f"{int(codes.min())}..{int(codes.max())}" if codes.size else "(none)"
+
+
+# --- inputs ----------------------------------------------------------------------------------
+
+
+def parse_times(text: str) -> list[float]:
+    parts = [t.strip() for t in str(text).split(",")]
+    times = []
+    for k, t in enumerate(parts):
+        try:
+            v = float(t)
+        except ValueError:
+            raise BadInput(
+                f"--times {text!r}: value {k} {t!r} is not a number; expected exposure times "
+                "in seconds, comma-separated, e.g. 0.01,0.04,0.16"
+            ) from None
+        times.append(v)
+    problems = []
+    for k, v in enumerate(times):
+        if not math.isfinite(v) or v <= 0:
+            problems.append(f"--times: time {k} = {v!r} s; exposure times must be finite and > 0")
+    for k in range(1, len(times)):
+        if times[k] <= times[k - 1]:
+            problems.append(
+                f"--times: time {k} = {times[k]!r} s follows {times[k - 1]!r} s; give the "
+                "images in order of strictly increasing exposure time"
+            )
+    if problems:
+        raise BadInput(problems)
+    return times
+
+
+def read_series(paths: Sequence[str | os.PathLike]) -> list[Image]:
+    """Read every image (all problems at once) and check they form one series."""
+    images, problems = [], []
+    for p in paths:
+        try:
+            images.append(read_image(p))
+        except BadInput as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise BadInput(problems)
+    first = images[0]
+    for im in images[1:]:
+        if im.shape != first.shape:
+            problems.append(
+                f"{im.path}: is {im.shape[1]}×{im.shape[0]} pixels with {im.shape[2]} channel(s) "
+                f"but {first.path} is {first.shape[1]}×{first.shape[0]} with {first.shape[2]}; "
+                "all exposures of a series must have one size and channel count"
+            )
+        elif (im.is_float, im.bit_depth) != (first.is_float, first.bit_depth):
+            kind = "float" if im.is_float else "integer"
+            kind0 = "float" if first.is_float else "integer"
+            problems.append(
+                f"{im.path}: is {im.bit_depth}-bit {kind} but {first.path} is "
+                f"{first.bit_depth}-bit {kind0}; all exposures must have one bit depth"
+            )
+    if problems:
+        raise BadInput(problems)
+    return images
+
+
+def _colour_converter(colour: str, channels: int):
+    """(to_xyz: linear RGB (..., 3) → XYZ with Y on 0..100, description) or (None, "none")."""
+    if colour == "none":
+        return None, "none"
+    p = Path(colour)
+    suffix = p.suffix.lower()
+    if suffix not in (".json", ".icc", ".icm"):
+        raise BadInput(
+            f"--colour {colour!r}: expected none, an ICC profile (.icc/.icm) or a "
+            "characterisation (.json, format acqlab-characterisation-1)"
+        )
+    if not p.is_file():
+        raise BadInput(f"--colour {colour}: no such file")
+    if channels != 3:
+        raise BadInput(f"--colour {colour}: the images are grey; a colour conversion needs RGB")
+    if suffix == ".json":
+        from .characterisation_io import load_characterisation
+        from .colour_chart import apply_characterisation
+
+        char = load_characterisation(p)
+
+        def to_xyz(rgb):
+            return apply_characterisation(char, rgb) * 100.0
+
+        return to_xyz, f"characterisation {p.name} ({char.method}, {char.options})"
+    try:
+        from . import icc  # another module of the rig (ICC input profiles)
+    except ImportError:
+        raise BadInput(
+            f"--colour {colour}: ICC profiles need engine/rigs/gonio_brdf/icc.py, which is "
+            "not installed in this build; use a characterisation JSON or none"
+        ) from None
+
+    def to_xyz_icc(rgb):
+        return np.asarray(icc.device_to_pcs_xyz(str(p), rgb), dtype=float) * 100.0
+
+    return to_xyz_icc, f"ICC profile {p.name} (D50 PCS)"
+
+
+# --- the thesis merge on device RGB (colour none) ---------------------------------------------
+
+
+def merge_device_rgb(
+    device: Sequence[np.ndarray],
+    linear: Sequence[np.ndarray],
+    times_s: Sequence[float],
+    saturation: float,
+    dark: float,
+) -> hdr.HdrMerge:
+    """eq. 5.1-5.2 on linear device RGB: proxy P = mean of the channels, chromaticities r, g.
+
+    ``device``: the device values (0..1 of full scale) for the validity rule; ``linear``:
+    the linearised values (0..1). Returns RGB per second (``HdrMerge.xyz`` holds RGB).
+    """
+    hdr.check_series(device, times_s, "HDR merge")
+    over, under = zip(*(hdr.validity_mask(d, saturation, dark) for d in device), strict=True)
+    t = np.asarray(times_s, dtype=float)
+    shape = np.shape(linear[0])[:2]
+    wsum = np.zeros(shape)
+    acc = np.zeros((*shape, 3))  # Σ w r, Σ w g, Σ w P/T
+    for j, lin in enumerate(linear):
+        lin = np.asarray(lin, dtype=float)
+        s = lin.sum(axis=-1)
+        p = s / 3.0
+        w = hdr.thesis_weight(100.0 * p, ~(over[j] | under[j]))
+        safe = np.where(s > 0, s, 1.0)
+        acc[..., 0] += w * np.where(s > 0, lin[..., 0] / safe, 0.0)
+        acc[..., 1] += w * np.where(s > 0, lin[..., 1] / safe, 0.0)
+        acc[..., 2] += w * p / t[j]
+        wsum += w
+    unresolved = ~(wsum > 0)
+    safe = np.where(unresolved, 1.0, wsum)
+    r, g, p = acc[..., 0] / safe, acc[..., 1] / safe, acc[..., 2] / safe
+    s = 3.0 * p
+    rgb = np.stack([r * s, g * s, (1.0 - r - g) * s], axis=-1)
+    rgb[unresolved] = np.nan
+    return hdr.HdrMerge(
+        rgb,
+        wsum,
+        unresolved,
+        too_bright=unresolved & np.all(over, axis=0),
+        too_dark=unresolved & np.all(under, axis=0),
+    )
+
+
+# --- the API function ------------------------------------------------------------------------
+
+
+def hdr_merge(
+    images: Sequence[str | os.PathLike],
+    times_s: Sequence[float] | str,
+    out: str | os.PathLike,
+    *,
+    method: str = "thesis",
+    response: str | None = None,
+    colour: str = "none",
+    saturation: float = 0.98,
+    dark: float = 0.002,
+    save_response: str | os.PathLike | None = None,
+    progress=None,
+) -> dict:
+    """Merge an exposure series of image files into ``out`` (EXR) and ``out``.json.
+
+    See the module docstring for the options. Returns the summary written to the sidecar.
+    Raises :class:`~engine.errors.BadInput` for unusable input (nothing is written then).
+    """
+    problems = []
+    if method not in METHODS:
+        problems.append(f"--method {method!r}: allowed: {', '.join(METHODS)}")
+    for name, v in (("--saturation", saturation), ("--dark", dark)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= 1):
+            problems.append(f"{name} {v!r}: expected a fraction of the full-scale code in [0, 1]")
+    if not problems and dark >= saturation:
+        problems.append(f"--dark {dark!r} must be below --saturation {saturation!r}")
+    out = Path(out)
+    if out.suffix.lower() != ".exr":
+        problems.append(f"--out {out}: expected a file name ending in .exr")
+    if len(images) == 0:
+        problems.append("no images given")
+    if problems:
+        raise BadInput(problems)
+    times = parse_times(times_s) if isinstance(times_s, str) else list(times_s)
+    if not isinstance(times_s, str):
+        parse_times(",".join(repr(float(t)) for t in times))
+    if len(times) != len(images):
+        raise BadInput(
+            f"--times gives {len(times)} exposure times for {len(images)} images; give one "
+            "time per image, in the images' order"
+        )
+    if response is None:
+        response = "recover" if method == "robertson" else "linear"
+    series = read_series(images)
+    first = series[0]
+    h, w, channels = first.shape
+    to_xyz, colour_note = _colour_converter(colour, channels)
+    if first.is_float and response != "linear":
+        raise BadInput(
+            f"--response {response}: {first.path} holds float values (already linear); "
+            "only --response linear applies to float images"
+        )
+    if first.is_float and method == "robertson":
+        raise BadInput(
+            f"--method robertson: {first.path} holds float values; Robertson's merge works on "
+            "integer codes (8- or 16-bit PNG/TIFF); use --method thesis"
+        )
+    levels = 0 if first.is_float else int(first.max_value) + 1
+    device = [im.pixels / np.float32(im.max_value) for im in series]  # 0..1 of full scale
+    valid = None
+    if not first.is_float:
+        valid = [~(o | u) for o, u in (hdr.validity_mask(d, saturation, dark) for d in device)]
+    recovery = None
+    if response == "linear":
+        inv = (
+            None
+            if first.is_float
+            else np.repeat((np.arange(levels) / (levels - 1))[:, None], channels, axis=1)
+        )
+        response_note = "linear (code / max code)"
+    elif response == "recover":
+        recovery = robertson.recover_response(
+            [im.codes for im in series], times, levels=levels, valid=valid
+        )
+        inv = recovery.inverse_response
+        response_note = (
+            f"recovered (Robertson et al. 2003, {recovery.iterations} iterations, "
+            f"converged: {recovery.converged}; I(code {levels // 2}) = 1)"
+        )
+    else:
+        inv = read_response_table(response, levels, channels)
+        response_note = f"table {Path(response).name}"
+    if save_response is not None and inv is not None:
+        write_response_table(save_response, inv, response_note)
+
+    if method == "thesis":
+        if inv is None:
+            linear = device
+        else:
+            scale = inv[-1]  # the thesis weight wants 0..100: the top code's value → 1
+            linear = [_apply_inverse(inv / scale, im.codes) for im in series]
+        if to_xyz is None:
+            if channels == 1:
+                device = [np.repeat(d, 3, axis=2) for d in device]
+                linear = [np.repeat(np.asarray(li), 3, axis=2) for li in linear]
+            merged = merge_device_rgb(device, linear, times, saturation, dark)
+            space = "linear device RGB per second (1 = the full-scale value in 1 s)"
+        else:
+            # hdr.merge_device_images with the linearisation between validity and to_xyz
+            over, under = zip(
+                *(hdr.validity_mask(d, saturation, dark) for d in device), strict=True
+            )
+            xyz = [np.asarray(to_xyz(np.asarray(li, dtype=float)), dtype=float) for li in linear]
+            ok = [~(o | u) for o, u in zip(over, under, strict=True)]
+            m = hdr.merge_xyz(xyz, times, ok)
+            merged = hdr.HdrMerge(
+                m.xyz,
+                m.weight_sum,
+                m.unresolved,
+                too_bright=m.unresolved & np.all(over, axis=0),
+                too_dark=m.unresolved & np.all(under, axis=0),
+            )
+            space = "CIE XYZ (D50 PCS), Y on the 0..100 scale per second"
+        data = merged.xyz
+        counts = {
+            "unresolved": int(merged.unresolved.sum()),
+            "too_bright": int(merged.too_bright.sum()),
+            "too_dark": int(merged.too_dark.sum()),
+        }
+    else:
+        merged_r = robertson.merge_known_response(
+            [im.codes for im in series], times, inv, valid=valid
+        )
+        rgb = merged_r.radiance.astype(float)
+        if channels == 1:
+            rgb = np.repeat(rgb, 3, axis=2)
+        if to_xyz is None:
+            data = rgb
+            unit = {
+                "linear": "1 = the full-scale value in 1 s",
+                "recover": f"the recovered response at code {levels // 2} = 1, in 1 s",
+            }.get(response, "the response table's values per second")
+            space = f"linear device RGB per second ({unit})"
+        else:
+            data = np.full(rgb.shape, np.nan)
+            ok = ~merged_r.unresolved
+            data[ok] = to_xyz(rgb[ok])
+            space = "CIE XYZ (D50 PCS), Y = 100 × the inverse response's unit, per second"
+        counts = {
+            "unresolved": int(merged_r.unresolved.sum()),
+            "too_bright": int(merged_r.too_bright.sum()),
+            "too_dark": int(merged_r.too_dark.sum()),
+        }
+    usable = [int(v.sum()) for v in valid] if valid is not None else [h * w] * len(series)
+    summary = {
+        "format": "acqlab-hdr-1",
+        "out": str(out),
+        "method": method,
+        "response": response_note,
+        "colour": colour_note,
+        "channels": "X, Y, Z in R, G, B" if to_xyz is not None else "R, G, B",
+        "units": space,
+        "inputs": [
+            {"file": im.path, "time_s": t, "bit_depth": im.bit_depth, "usable_pixels": n}
+            for im, t, n in zip(series, times, usable, strict=True)
+        ],
+        "saturation": saturation,
+        "dark": dark,
+        "width": w,
+        "height": h,
+        "pixels": h * w,
+        **counts,
+    }
+    if recovery is not None:
+        summary["recovery"] = {
+            "iterations": recovery.iterations,
+            "converged": recovery.converged,
+            "last_change": recovery.changes[-1] if recovery.changes else None,
+        }
+    if save_response is not None:
+        summary["response_file"] = str(save_response)
+    write_exr(
+        out,
+        np.asarray(data, dtype=np.float32),
+        comment=f"acqlab hdr ({method}): {summary['channels']}; {space}; NaN = unresolved",
+        chromaticities=XYZ_CHROMATICITIES if to_xyz is not None else None,
+    )
+    write_json(out.with_suffix(".json"), summary)
+    return summary
+
+
+def _apply_inverse(inv: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """inv[code, channel] for codes (H, W, C)."""
+    out = np.empty(codes.shape, dtype=np.float64)
+    for c in range(codes.shape[2]):
+        out[..., c] = inv[:, c][codes[..., c]]
+    return out
+
+
+# --- the verb --------------------------------------------------------------------------------
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("images", nargs="+", help="the exposures (PNG, TIFF or EXR), shortest first")
+    p.add_argument(
+        "--times", required=True, help="exposure times in seconds, comma-separated, one per image"
+    )
+    p.add_argument("--out", required=True, help="the merged image (.exr); OUT.json beside it")
+    p.add_argument(
+        "--method",
+        default="thesis",
+        help="thesis (§5.3, eq. 5.2 in XYZ; default) or robertson (Robertson et al. 2003)",
+    )
+    p.add_argument(
+        "--response",
+        default=None,
+        help="linear (code / max code), recover (Robertson's recovery from the series) or a "
+        "CSV table (code,R,G,B); default: linear for thesis, recover for robertson",
+    )
+    p.add_argument(
+        "--colour",
+        default="none",
+        help="none (linear device RGB), a characterisation JSON, or an ICC profile",
+    )
+    p.add_argument("--saturation", type=float, default=0.98, help="fraction of full scale")
+    p.add_argument("--dark", type=float, default=0.002, help="fraction of full scale")
+    p.add_argument("--save-response", default=None, help="write the response table used (CSV)")
+    p.add_argument("--progress", choices=("auto", "bar", "json", "none"), default="none")
+
+
+def run(args: argparse.Namespace, progress) -> int:
+    if args.method not in METHODS:
+        raise BadInput(f"--method {args.method!r}: allowed: {', '.join(METHODS)}")
+    summary = hdr_merge(
+        args.images,
+        args.times,
+        args.out,
+        method=args.method,
+        response=args.response,
+        colour=args.colour,
+        saturation=args.saturation,
+        dark=args.dark,
+        save_response=args.save_response,
+        progress=progress,
+    )
+    keys = ("out", "unresolved", "too_bright", "too_dark", "pixels")
+    progress.done({k: summary[k] for k in keys})
+    if getattr(progress, "mode", "none") != "json":
+        print(
+            f"{summary['out']}: {summary['width']}×{summary['height']}, {summary['channels']} "
+            f"({summary['units']}); unresolved {summary['unresolved']} "
+            f"(too bright {summary['too_bright']}, too dark {summary['too_dark']})"
+        )
+    return 0
+
+
+HDR_VERB = RigVerb(
+    name="hdr",
+    help="merge an exposure series (PNG/TIFF/EXR) into one HDR EXR (thesis §5.3 or Robertson)",
+    description=__doc__.split("\n\n", 1)[0],
+    add_arguments=add_arguments,
+    run=run,
+    api=hdr_merge,
+)
