@@ -50,7 +50,9 @@ def robertson_weights(levels: int = 256) -> np.ndarray:
     q = (levels - 1) / 4.0
     e4 = math.exp(4.0)
     v = np.arange(levels, dtype=float) / q - 2.0
-    return e4 / (e4 - 1.0) * np.exp(-v * v) + 1.0 / (1.0 - e4)
+    w = e4 / (e4 - 1.0) * np.exp(-v * v) + 1.0 / (1.0 - e4)
+    w[[0, -1]] = 0.0  # exactly (the formula leaves ±1e-17 there)
+    return np.maximum(w, 0.0)
 
 
 @dataclass(frozen=True)
@@ -351,9 +353,10 @@ def merge_known_response(
         )
         _lut_gather_sum(codes[c], luts, acc)
         wsum[c] = acc.imag
+        bad = wsum[c] <= 0
         with np.errstate(invalid="ignore", divide="ignore"):
             np.divide(acc.real, acc.imag, out=radiance[c])  # 0/0 = NaN: no usable sample
-        bad = wsum[c] <= 0
+        radiance[c][bad] = np.nan
         unresolved |= bad
         too_bright |= bad & (first[c] >= levels - 1)
         too_dark |= bad & (last[c] <= 0)
