@@ -25,8 +25,9 @@ def gamma_stack(seed=0, h=200, w=300, noise=0.002, gamma=2.2, bits=8, ratio=2.0,
     top = 2**bits - 1
     dtype = np.uint8 if bits == 8 else np.uint16
     imgs = [
-        np.round(top * np.clip(E * t + rng.normal(0, noise, E.shape), 0, 1) ** (1 / gamma))
-        .astype(dtype)
+        np.round(top * np.clip(E * t + rng.normal(0, noise, E.shape), 0, 1) ** (1 / gamma)).astype(
+            dtype
+        )
         for t in times
     ]
     return E, times, imgs
