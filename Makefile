@@ -5,9 +5,9 @@ VPY    := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat requirements.txt requirements-dev.txt | sha1sum | cut -c1-12)
 OUT    ?= demo-out
 
-.PHONY: setup llvm demo demo-full test test-fast lint format extension bench expectations clean
+.PHONY: setup llvm argyll demo demo-full test test-fast lint format extension bench expectations clean
 
-setup: $(STAMP) llvm
+setup: $(STAMP) llvm argyll
 
 $(STAMP): requirements.txt requirements-dev.txt
 	test -x $(VPY) || $(PYTHON) -m venv $(VENV)
@@ -18,6 +18,9 @@ $(STAMP): requirements.txt requirements-dev.txt
 
 llvm:
 	@bash tools/ensure_llvm.sh
+
+argyll:
+	@bash tools/ensure_argyll.sh
 
 demo: setup
 	$(VPY) -m engine demo --out $(OUT)/ --progress bar
