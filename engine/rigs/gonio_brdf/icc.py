@@ -33,11 +33,13 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ...atomic import atomic_path
 from ...errors import BadInput
 from . import lcms
 
@@ -126,21 +128,26 @@ def write_ti3(
     return path
 
 
-def run_colprof(args: Sequence[str], ti3: Path, timeout_s: float = 600) -> str:
-    """``colprof ARGS base`` (the profile is written beside the .ti3 as base.icc)."""
+def run_colprof(args: Sequence[str], ti3: Path, out_icc: Path, timeout_s: float = 600) -> str:
+    """``colprof ARGS`` on ``ti3``, the profile moved to ``out_icc``; returns colprof's output.
+
+    colprof takes a base name (``base.ti3`` in, ``base.icc`` out) and treats dots in it as an
+    extension, so it runs on a copy named ``profile.ti3`` in a temporary folder.
+    """
     exe = require_argyll()
-    base = ti3.with_suffix("")
-    proc = subprocess.run(
-        [exe, *args, str(base)],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        cwd=ti3.parent,
-    )
-    icc = base.with_suffix(".icc")
-    if proc.returncode != 0 or not icc.is_file():
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
-        raise BadInput(f"colprof failed on {ti3} (rc {proc.returncode}): " + " | ".join(tail))
+    with tempfile.TemporaryDirectory(prefix="acqlab-colprof-") as tmp:
+        work = Path(tmp, "profile.ti3")
+        shutil.copyfile(ti3, work)
+        proc = subprocess.run(
+            [exe, *args, "profile"], capture_output=True, text=True, timeout=timeout_s, cwd=tmp
+        )
+        built = work.with_suffix(".icc")
+        if proc.returncode != 0 or not built.is_file():
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
+            raise BadInput(f"colprof failed on {ti3} (rc {proc.returncode}): " + " | ".join(tail))
+        out_icc.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out_icc) as dst:
+            shutil.copyfile(built, dst)
     return proc.stdout
 
 
@@ -198,10 +205,7 @@ def build_input_profile(
     ti3 = write_ti3(out_path.with_suffix(".ti3"), device * 100.0, xyz, patch_names)
     desc = description or f"Acquisition Lab input profile ({ALGORITHMS[algorithm]})"
     args = ["-v", "-ua", "-q", quality, "-a", algorithm, "-D", desc, *extra_args]
-    run_colprof(args, ti3)
-    built = ti3.with_suffix(".icc")
-    if built != out_path:
-        built.replace(out_path)
+    run_colprof(args, ti3, out_path)
     check_input_profile(out_path)
     return out_path
 

@@ -7,6 +7,7 @@ tests/test_gonio_brdf_icc.py):
 
 - ``TYPE_RGB_DBL`` / ``TYPE_RGB_FLT``: device RGB 0..1;
 - ``TYPE_XYZ_DBL``: ``cmsCIEXYZ``, the PCS with the D50 white at Y = 1 (0 .. 1.99997);
+- ``TYPE_LAB_DBL``: ``cmsCIELab`` (L* 0..100) relative to D50;
 - ``TYPE_CMYK_DBL``: CMYK in **percent**, 0..100 (LittleCMS's float ink encoding);
 - ``TYPE_RGB_8`` / ``TYPE_CMYK_16``: integer encodings (0..255, 0..65535).
 
@@ -46,7 +47,7 @@ LCMS_USED_AS_OUTPUT = 1
 LCMS_USED_AS_PROOF = 2
 
 # Pixel types and format words (lcms2.h macros).
-PT_XYZ, PT_RGB, PT_CMYK = 9, 4, 6
+PT_XYZ, PT_RGB, PT_CMYK, PT_LAB = 9, 4, 6, 10
 
 
 def _fmt(colorspace: int, channels: int, nbytes: int, is_float: bool) -> int:
@@ -57,6 +58,7 @@ TYPE_RGB_8 = _fmt(PT_RGB, 3, 1, False)
 TYPE_RGB_DBL = _fmt(PT_RGB, 3, 0, True)
 TYPE_RGB_FLT = _fmt(PT_RGB, 3, 4, True)
 TYPE_XYZ_DBL = _fmt(PT_XYZ, 3, 0, True)
+TYPE_LAB_DBL = _fmt(PT_LAB, 3, 0, True)
 TYPE_CMYK_16 = _fmt(PT_CMYK, 4, 2, False)
 TYPE_CMYK_DBL = _fmt(PT_CMYK, 4, 0, True)
 
@@ -102,6 +104,7 @@ def library() -> ctypes.CDLL:
         "cmsCloseProfile": (i32, [vp]),
         "cmsCreate_sRGBProfile": (vp, []),
         "cmsCreateXYZProfile": (vp, []),
+        "cmsCreateLab4Profile": (vp, [vp]),
         "cmsCreateRGBProfile": (
             vp,
             [ctypes.POINTER(CIExyY), ctypes.POINTER(CIExyYTRIPLE), ctypes.POINTER(vp * 3)],
@@ -168,6 +171,10 @@ class Profile:
         return cls(library().cmsCreateXYZProfile(), "built-in XYZ (D50 PCS)")
 
     @classmethod
+    def lab(cls) -> Profile:
+        return cls(library().cmsCreateLab4Profile(None), "built-in CIELAB (D50)")
+
+    @classmethod
     def rgb(cls, white_xy, primaries_xy, trc_params, what: str) -> Profile:
         """A matrix/shaper RGB profile: white and primaries (x, y), an ICC parametric TRC
         (type 4: Y = (aX + b)^g for X ≥ d, cX otherwise; ``trc_params`` = (g, a, b, c, d))."""
@@ -229,6 +236,7 @@ _DTYPES = {
     TYPE_RGB_DBL: (np.float64, 3),
     TYPE_RGB_FLT: (np.float32, 3),
     TYPE_XYZ_DBL: (np.float64, 3),
+    TYPE_LAB_DBL: (np.float64, 3),
     TYPE_CMYK_16: (np.uint16, 4),
     TYPE_CMYK_DBL: (np.float64, 4),
 }
