@@ -13,7 +13,8 @@ tests/test_gonio_brdf_icc.py):
 
 Float transforms are not resampled into 16-bit tables by LittleCMS's optimiser (it only
 optimises integer pipelines), so a float transform evaluates the profile's own curves,
-matrices and cLUT interpolation in floating point.
+matrices and cLUT interpolation in floating point — single precision (cmsFloat32Number):
+about 1e-7 relative, against 1.5e-5 steps of a 16-bit path.
 """
 
 from __future__ import annotations
