@@ -19,6 +19,7 @@ from .contract import RigKind, RigVerb, check_rig_module
 _KINDS = {
     "slanted_edge": ".slanted_edge",
     "light_source": ".light_source",
+    "gonio_brdf": ".gonio_brdf",
 }
 _checked: dict[str, ModuleType] = {}
 

@@ -241,22 +241,11 @@ def mitsuba_bsdf(material: dict, rig_root: Path | None = None) -> dict:
 
 
 def spectral_mitsuba(variant: str | None = None):
-    """``(mi, dr)`` in a spectral variant (the current one when it is spectral)."""
-    import mitsuba as mi
-
-    from ...sim.mitsuba_env import choose_variant
+    """``(mi, dr)`` in a spectral variant: ``variant`` (auto/llvm/scalar/cuda or a full name;
+    an RGB name is taken in its spectral flavour), or the best usable one."""
     from ...sim.runtime import mitsuba
 
-    current = mi.variant()
-    if variant in (None, "auto") and current is not None and "spectral" in current:
-        import drjit as dr
-
-        return mi, dr
-    if variant in (None, "auto", "llvm", "scalar", "cuda"):
-        variant = choose_variant(variant or "auto", "spectral").variant
-    if "spectral" not in variant:
-        raise ValueError(f"a spectral Mitsuba variant is needed, not {variant!r}")
-    return mitsuba(variant)
+    return mitsuba(None if variant in (None, "auto") else variant, "spectral")
 
 
 def _eval_spectral(bsdf_dict: dict, wi: np.ndarray, wo: np.ndarray, variant=None) -> np.ndarray:
