@@ -128,8 +128,9 @@ def test_missing_argyll_is_reported_and_the_float_path_still_works(monkeypatch, 
 def test_build_input_profile_reports_bad_input(tmp_path):
     dev, xyz, _ = _chart("D65")
     with pytest.raises(BadInput) as err:
-        icc.build_input_profile(dev * 2, xyz[:5], cc.patch_names()[:3], tmp_path / "p.icc",
-                                algorithm="q")
+        icc.build_input_profile(
+            dev * 2, xyz[:5], cc.patch_names()[:3], tmp_path / "p.icc", algorithm="q"
+        )
     msg = str(err.value)
     assert "reference_xyz_d50" in msg and "patch_names" in msg and "algorithm 'q'" in msg
 

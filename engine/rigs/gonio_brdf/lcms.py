@@ -246,16 +246,31 @@ _DTYPES = {
 class Transform:
     """A LittleCMS transform between two numpy pixel formats (see ``_DTYPES``)."""
 
-    def __init__(self, src: Profile, in_fmt: int, dst: Profile, out_fmt: int, intent: int,
-                 flags: int = 0, proof: Profile | None = None, proof_intent: int | None = None):
+    def __init__(
+        self,
+        src: Profile,
+        in_fmt: int,
+        dst: Profile,
+        out_fmt: int,
+        intent: int,
+        flags: int = 0,
+        proof: Profile | None = None,
+        proof_intent: int | None = None,
+    ):
         lib = library()
         _ERRORS.clear()
         if proof is None:
             h = lib.cmsCreateTransform(src.handle, in_fmt, dst.handle, out_fmt, intent, flags)
         else:
             h = lib.cmsCreateProofingTransform(
-                src.handle, in_fmt, dst.handle, out_fmt, proof.handle, intent,
-                INTENT_RELATIVE_COLORIMETRIC if proof_intent is None else proof_intent, flags,
+                src.handle,
+                in_fmt,
+                dst.handle,
+                out_fmt,
+                proof.handle,
+                intent,
+                INTENT_RELATIVE_COLORIMETRIC if proof_intent is None else proof_intent,
+                flags,
             )
         if not h:
             raise BadInput(

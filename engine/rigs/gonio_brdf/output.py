@@ -108,8 +108,15 @@ def _cache_dir() -> Path:
 
 
 def _model_key() -> str:
-    text = repr((ISO12647_PT1_LAB, YULE_NIELSEN_N, TOTAL_INK_LIMIT, PRINTER_GRID_LEVELS,
-                 PRINTER_MODEL_VERSION))
+    text = repr(
+        (
+            ISO12647_PT1_LAB,
+            YULE_NIELSEN_N,
+            TOTAL_INK_LIMIT,
+            PRINTER_GRID_LEVELS,
+            PRINTER_MODEL_VERSION,
+        )
+    )
     return hashlib.sha1(text.encode()).hexdigest()[:10]
 
 
@@ -289,8 +296,9 @@ def _gamut_alarm(flagged: np.ndarray) -> np.ndarray:
     return np.all(flagged < -0.5, axis=-1)
 
 
-def out_of_printer_gamut(xyz_d50: np.ndarray, printer_profile: str | Path | None = None,
-                         exposure: float = 1.0) -> np.ndarray:
+def out_of_printer_gamut(
+    xyz_d50: np.ndarray, printer_profile: str | Path | None = None, exposure: float = 1.0
+) -> np.ndarray:
     """Boolean mask (…) of pixels out of the printer's gamut (LittleCMS gamut check)."""
     prn_path = globals()["printer_profile"](printer_profile)
     lab = xyz_to_lab_d50(_clamp_to_white(_check_xyz(xyz_d50, exposure)))
@@ -300,8 +308,13 @@ def out_of_printer_gamut(xyz_d50: np.ndarray, printer_profile: str | Path | None
         lcms.Profile.open(prn_path) as prn,
     ):
         check = lcms.Transform(
-            src, lcms.TYPE_LAB_DBL, dst, lcms.TYPE_RGB_DBL, lcms.INTENT_RELATIVE_COLORIMETRIC,
-            lcms.FLAGS_SOFTPROOFING | lcms.FLAGS_GAMUTCHECK, proof=prn,
+            src,
+            lcms.TYPE_LAB_DBL,
+            dst,
+            lcms.TYPE_RGB_DBL,
+            lcms.INTENT_RELATIVE_COLORIMETRIC,
+            lcms.FLAGS_SOFTPROOFING | lcms.FLAGS_GAMUTCHECK,
+            proof=prn,
         )
         return _gamut_alarm(check(lab))
 
@@ -420,9 +433,16 @@ def _spectral_locus_xy() -> np.ndarray:
         xyz = np.asarray(cmfs.values)[(cmfs.wavelengths >= 380) & (cmfs.wavelengths <= 700)]
     except ImportError:  # colour-science is a dev requirement: fall back to a coarse locus
         xyz = np.array(
-            [[0.1741, 0.0050, 0.8209], [0.1440, 0.0297, 0.8263], [0.0913, 0.1327, 0.7760],
-             [0.0082, 0.5384, 0.4534], [0.0743, 0.8338, 0.0919], [0.3731, 0.6245, 0.0024],
-             [0.6270, 0.3725, 0.0005], [0.7347, 0.2653, 0.0]]
+            [
+                [0.1741, 0.0050, 0.8209],
+                [0.1440, 0.0297, 0.8263],
+                [0.0913, 0.1327, 0.7760],
+                [0.0082, 0.5384, 0.4534],
+                [0.0743, 0.8338, 0.0919],
+                [0.3731, 0.6245, 0.0024],
+                [0.6270, 0.3725, 0.0005],
+                [0.7347, 0.2653, 0.0],
+            ]
         )
     return _xy(xyz)
 
