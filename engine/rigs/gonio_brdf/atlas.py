@@ -186,14 +186,19 @@ def interpolate_vertex_values(atlas: Atlas, values: np.ndarray) -> np.ndarray:
     return out
 
 
-def fill_from_nearest(values: np.ndarray, known: np.ndarray, where: np.ndarray) -> np.ndarray:
-    """``values`` (H, W, …) with the texels of ``where & ~known`` copied from the nearest known."""
-    from scipy import ndimage
+def fill_from_nearest(
+    atlas: Atlas, values: np.ndarray, known: np.ndarray
+) -> tuple[np.ndarray, int]:
+    """``values`` (H, W, …) with every covered texel that is not ``known`` copied from the known
+    texel nearest to it *on the object* (3D distance between texel points: atlas neighbours
+    can lie on different charts, far apart on the surface); also returns how many."""
+    from scipy.spatial import cKDTree
 
-    if known.all() or not known.any():
-        return values
-    _, (ri, ci) = ndimage.distance_transform_edt(~known, return_indices=True)
+    fill = atlas.covered & ~known
+    if not fill.any() or not known.any():
+        return values, 0
+    tree = cKDTree(atlas.texel_point[known])
+    _, nearest = tree.query(atlas.texel_point[fill])
     out = values.copy()
-    fill = where & ~known
-    out[fill] = values[ri[fill], ci[fill]]
-    return out
+    out[fill] = values[known][nearest]
+    return out, int(fill.sum())

@@ -240,7 +240,7 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
         res = svbrdf_fit.cluster(s, n_tex, K, fitcfg["lobes"], seed=rig["seed"])
         w = svbrdf_fit.project(s, res.models, n_tex).reshape(at.size, at.size, K)
         known = enough.reshape(at.size, at.size)
-        w_filled = atlas_mod.fill_from_nearest(w, known, at.covered)
+        w_filled, _ = atlas_mod.fill_from_nearest(at, w, known)
         model = model_io.SvbrdfModel(
             clusters=res.models,
             vertices=at.vertices,

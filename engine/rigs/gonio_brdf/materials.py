@@ -52,7 +52,7 @@ from . import spectra
 from .lafortune import LafortuneModel
 
 PLUGIN = "acqlab_lafortune"
-GLOSS_MODELS = ("lafortune", "roughplastic", "principled")
+GLOSS_MODELS = ("lafortune", "roughplastic", "principled", "diffuse")
 WEIGHT_ATTRIBUTE = "vertex_weight"
 _REGISTERED: set[str] = set()
 
@@ -192,6 +192,8 @@ def single_bsdf(material: dict, rig_root: Path | None) -> dict:
     refl = spectra.reflectance(
         material.get("reflectance", "colourchecker:dark skin"), rig_root, f"{where}.reflectance"
     )
+    if model == "diffuse":
+        return {"type": "diffuse", "reflectance": spectra.irregular(refl)}
     rough = float(material.get("roughness", 0.1))
     spec = float(material.get("specular", 0.5))
     if not 0.0 < rough <= 1.0:

@@ -3,10 +3,10 @@
 For each view the texel centres are projected into the camera; a texel gives a sample when
 
 - it faces the camera and the light (cos θo, cos θi > ``MIN_COS``);
-- it is the first surface along its pixel's ray (the depth map of the known geometry, by ray
-  casting with Mitsuba, agrees with its distance to within ``depth_tol``) and the pixel is not
-  on a silhouette or depth edge (its 4-neighbours agree too: a pixel that straddles an edge
-  mixes surfaces);
+- nothing lies between it and the camera (a ray cast with Mitsuba against the known geometry)
+  and its pixel is not on a silhouette or depth edge (the depth map's 4-neighbours hit the
+  object within ``EDGE_TOL`` of the object's size: a pixel that straddles an edge mixes
+  surfaces);
 - the light reaches it (a shadow ray against the known geometry);
 - the HDR pixel is resolved (the merge's NaN rule).
 
@@ -29,6 +29,7 @@ from .poses import camera_from_json, irradiance_factor
 from .svbrdf_fit import Samples
 
 MIN_COS = 0.08
+EDGE_TOL = 0.05  # depth jump between neighbouring pixels (× object size) that marks an edge
 
 
 @dataclass
@@ -60,7 +61,8 @@ def edge_free(depth: np.ndarray, tol: float) -> np.ndarray:
     pad = np.pad(depth, 1, constant_values=np.inf)
     for dr, dc in ((0, 1), (2, 1), (1, 0), (1, 2)):
         nb = pad[dr : dr + depth.shape[0], dc : dc + depth.shape[1]]
-        out &= np.isfinite(nb) & (np.abs(nb - depth) < tol)
+        with np.errstate(invalid="ignore"):
+            out &= np.isfinite(nb) & (np.abs(nb - depth) < tol)
     return out
 
 
@@ -104,16 +106,17 @@ def view_samples(
     row = np.floor(pix[:, 1]).astype(np.int64)
     inside = (z > 0) & (col >= 0) & (col < cam.width) & (row >= 0) & (row < cam.height)
     keep = facing & inside
-    tol = 0.01 * geo.size_mm
     depth = depth_map(geo, cam)
-    clean = edge_free(depth, tol) & resolved
+    clean = edge_free(depth, EDGE_TOL * geo.size_mm) & resolved
     rr, cc = np.clip(row, 0, cam.height - 1), np.clip(col, 0, cam.width - 1)
-    # the distance along the pixel-centre ray at which the texel's point lies
-    _, dirs = cam.rays(np.stack([cc + 0.5, rr + 0.5], axis=1).astype(float))
-    along = (to_cam * -dirs).sum(1)
-    visible = keep & clean[rr, cc] & (np.abs(depth[rr, cc] - along) < tol)
-    sel = np.flatnonzero(visible)
+    cand = np.flatnonzero(keep & clean[rr, cc])
+    # visible: the ray from the camera to the texel's point hits nothing before it
+    t, _ = cast_rays(geo.mi, geo.scene, np.broadcast_to(cam.position, (cand.size, 3)), -wo[cand])
     eps = 1e-3 * geo.size_mm
+    seen = t >= dist_c[cand] - 2 * eps
+    visible = np.zeros(idx.size, bool)
+    visible[cand[seen]] = True
+    sel = np.flatnonzero(visible)
     t, _ = cast_rays(geo.mi, geo.scene, p[sel] + eps * n[sel], wi[sel])
     lit = t >= dist_l[sel] - 2 * eps
     sel = sel[lit]

@@ -156,6 +156,14 @@ SCHEMA = {
     "chart": {
         "chart": Field("str", "BabelColor Average", doc="colour.SDS_COLOURCHECKERS key"),
         "patch_mm": Field("float", 20.0, 1.0, 500.0),
+        "spp": Field(
+            "int",
+            256,
+            1,
+            65536,
+            doc="samples per pixel of the chart render (a spectral render's colour noise "
+            "averages out only slowly over a patch's pixels, and the chart sets every colour)",
+        ),
         "patches": Field(
             "str_list",
             [],

@@ -203,7 +203,7 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
     spp = rig["camera"]["spp"]
     var = spectral_variant(variant)
     if frame["type"] == "chart":
-        signal = simulate.render_chart(rig, calib, var, spp, prog, seed=rig["seed"])
+        signal = simulate.render_chart(rig, calib, var, rig["chart"]["spp"], prog, seed=rig["seed"])
     else:
         view = calib["views"][frame["index"] - 1]
         signal = simulate.render_view(sim_rig(rig), calib, view, var, spp, prog, capture.rig_root)

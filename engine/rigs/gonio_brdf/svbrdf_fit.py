@@ -30,6 +30,9 @@ from .lafortune import LafortuneLobe, LafortuneModel, evaluate
 LOBE_SIGNS = (-1.0, -1.0, 1.0)
 START_EXPONENTS = (6.0, 25.0, 100.0)
 N_MIN, N_MAX = 0.5, 5000.0
+LOBE_MIN_GAIN = 0.05  # fraction of the Lambertian residual a lobe must remove
+CORE_RATIO = 0.5  # a core texel's error / the next best model's
+CORE_TRIM = 0.1  # the worst-explained fraction of a cluster left out of its fit
 
 
 @dataclass(frozen=True)
@@ -54,13 +57,19 @@ class Samples:
 
 
 def _lobe_shape(p: np.ndarray, sign: float, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
-    """Lobe value for parameters (log m, a, log n): m·(sign·(wi_x wo_x + wi_y wo_y) + a·wi_z
-    wo_z)^n, i.e. pbrt's (C·…)^n with |Cxy| = m^{1/n}, Cz = a·|Cxy|."""
-    logm, a, logn = p
+    """Lobe value for parameters (log ρs, a, log n): ρs·(n+2)/(2π)·(sign·(wi_x wo_x + wi_y
+    wo_y) + a·wi_z wo_z)^n — pbrt's (C·…)^n with |Cxy| = (ρs·(n+2)/(2π))^{1/n}, Cz = a·|Cxy|.
+
+    With 0 ≤ a ≤ 1 the bracket is at most cos of the angle to the mirror direction, so the
+    lobe's directional albedo is at most ρs ≤ 1 (a normalised Phong lobe, Lafortune 1997 §4):
+    the fit cannot buy a closer match at the sampled angles with a lobe that explodes where
+    the views did not look (a > 1 makes base^n grow without bound at normal incidence)."""
+    logr, a, logn = p
     n = math.exp(logn)
     base = sign * (wi[:, 0] * wo[:, 0] + wi[:, 1] * wo[:, 1]) + a * wi[:, 2] * wo[:, 2]
     pos = base > 0
     out = np.zeros_like(base)
+    logm = logr + math.log((n + 2.0) / (2.0 * math.pi))
     out[pos] = np.exp(logm + n * np.log(base[pos]))
     return out
 
@@ -87,9 +96,10 @@ def _fit_y(s: Samples, lobes: int, rng: np.random.Generator, max_samples: int) -
         p0 = [math.log(kd0)]
         for j in range(lobes):
             nj = n0 * (4.0**j)
-            p0 += [math.log(peak / (j + 1)), 1.0, math.log(nj)]
-        lo = [math.log(1e-6)] + [-60.0, 0.0, math.log(N_MIN)] * lobes
-        hi = [math.log(2.0)] + [20.0, 3.0, math.log(N_MAX)] * lobes
+            rho = min(0.9, peak / (j + 1) * 2.0 * math.pi / (nj + 2.0))
+            p0 += [math.log(max(rho, 1e-6)), 0.95, math.log(nj)]
+        lo = [math.log(1e-6)] + [math.log(1e-8), 0.0, math.log(N_MIN)] * lobes
+        hi = [math.log(2.0)] + [0.0, 1.0, math.log(N_MAX)] * lobes
         p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
 
         def resid(p):
@@ -103,6 +113,18 @@ def _fit_y(s: Samples, lobes: int, rng: np.random.Generator, max_samples: int) -
             best = r
     if best is None:
         raise RuntimeError("the Lafortune fit failed on every start")
+    # Model selection: lobes must explain a real part of what a Lambertian leaves over, or
+    # they fit noise and stray mixed pixels (a narrow spike through a few outliers, which the
+    # BRDF error over all directions then pays for); otherwise the material is diffuse.
+    w2 = w * w
+    kd_only = math.pi * float((w2 * fy).sum() / max(w2.sum(), 1e-300))
+    cost0 = 0.5 * float((((kd_only / math.pi) - fy) * w) ** 2 @ np.ones_like(fy))
+    if best.cost > (1.0 - LOBE_MIN_GAIN) * cost0:
+        x = best.x.copy()
+        x[0] = math.log(max(kd_only, 1e-6))
+        for j in range(lobes):
+            x[1 + 3 * j] = math.log(1e-8)
+        return x
     return best.x
 
 
@@ -124,16 +146,20 @@ def fit_lafortune(
     p = _fit_y(s, lobes, rng, max_samples)
     sub = s if len(s) <= max_samples else s.subset(rng.choice(len(s), max_samples, replace=False))
     shapes = _shapes(p, lobes, sub.wi, sub.wo) * sub.weight[:, None]
+    # lobes the Y fit dropped (model selection) stay out of X and Z too: a vanishing column
+    # would take any scale and fit the chroma's noise with a spike
+    live = [0] + [1 + j for j in range(lobes) if p[1 + 3 * j] > math.log(1e-7)]
     scales = np.ones((3, 1 + lobes))
+    scales[:, [c for c in range(1 + lobes) if c not in live]] = 0.0
     for k in (0, 2):
-        scales[k], _ = nnls(shapes, sub.f[:, k] * sub.weight)
+        scales[k, live], _ = nnls(shapes[:, live], sub.f[:, k] * sub.weight)
     kd_y = math.exp(p[0])
     kd = scales[:, 0] * kd_y
     out_lobes = []
     for j in range(lobes):
-        logm, a, logn = p[1 + 3 * j : 4 + 3 * j]
+        logr, a, logn = p[1 + 3 * j : 4 + 3 * j]
         n = math.exp(logn)
-        m = scales[:, 1 + j] * math.exp(logm)  # per channel
+        m = scales[:, 1 + j] * math.exp(logr) * (n + 2.0) / (2.0 * math.pi)  # per channel
         cxy = np.power(np.maximum(m, 0.0), 1.0 / n)
         sign = LOBE_SIGNS[j]
         nn = np.full(3, n)
@@ -189,6 +215,38 @@ class ClusterResult:
     errors: list[float]  # total radiance residual per cluster
 
 
+def _refit(s: Samples, n_texels: int, models, assign, lobes: int, seed: int) -> list:
+    """Each basis material refitted on its *core* texels: those it explains clearly better
+    than any other model (error at most CORE_RATIO of the next best) and not among its
+    worst-explained CORE_TRIM. Texels on a boundary between materials see mixed pixels and
+    would pull both materials towards each other."""
+    errs = np.stack([texel_errors(s, m, n_texels) for m in models], axis=1)
+    out = []
+    for c in range(len(models)):
+        members = assign == c
+        core = members.copy()
+        if len(models) > 1:
+            others = np.delete(errs, c, axis=1).min(axis=1)
+            core &= errs[:, c] <= CORE_RATIO * others
+        if core.sum() >= 10:
+            core &= errs[:, c] <= np.quantile(errs[core, c], 1.0 - CORE_TRIM)
+        if core.sum() < max(10, int(0.2 * members.sum())):
+            core = members
+        sel = core[s.texel]
+        out.append(fit_lafortune(s.subset(sel), lobes, seed + c) if sel.sum() > 20 else models[c])
+    return out
+
+
+def _reassign(s: Samples, n_texels: int, models, has: np.ndarray):
+    errs = np.stack([texel_errors(s, m, n_texels) for m in models], axis=1)
+    return np.where(has, np.argmin(errs, axis=1), -1), errs
+
+
+def _total(errs: np.ndarray, assign: np.ndarray) -> float:
+    ok = assign >= 0
+    return float(errs[np.flatnonzero(ok), assign[ok]].sum())
+
+
 def cluster(
     s: Samples,
     n_texels: int,
@@ -198,51 +256,58 @@ def cluster(
     rounds: int = 3,
     progress=None,
 ) -> ClusterResult:
-    """Lensch's split-and-recluster into ``k`` basis materials (module doc, step 2)."""
+    """Lensch's split-and-recluster into ``k`` basis materials (module doc, step 2).
+
+    The cluster with the largest error is split two ways and the better result (lower total
+    error after refitting and reassigning) is kept: 2-means over its texels' diffuse and
+    glossy scales (splits a cluster that holds two similar materials), and its
+    worst-explained quarter of texels (splits off a small material that no model explains,
+    such as a little glossy region inside a large diffuse one).
+    """
     rng = np.random.default_rng(seed)
     has = np.bincount(s.texel, minlength=n_texels) > 0
     assign = np.where(has, 0, -1)
     models = [fit_lafortune(s, lobes, seed)]
+    counts = np.bincount(s.texel, minlength=n_texels)
 
-    def refit(assign):
-        out = []
-        for c in range(len(models)):
-            texels = assign == c
-            sel = texels[s.texel]
-            out.append(
-                fit_lafortune(s.subset(sel), lobes, seed + c) if sel.sum() > 20 else models[c]
-            )
-        return out
-
-    def reassign():
-        errs = np.stack([texel_errors(s, m, n_texels) for m in models], axis=1)
-        return np.where(has, np.argmin(errs, axis=1), -1), errs
-
-    while len(models) < k:
-        errs = [texel_errors(s, m, n_texels)[assign == c].sum() for c, m in enumerate(models)]
-        worst = int(np.argmax(errs))
-        members = np.flatnonzero(assign == worst)
-        if members.size < 4:
-            break
-        feats = _texel_features(s, models[worst], n_texels)[members]
-        lab = _two_means(feats, rng)
-        new_id = len(models)
-        assign[members[lab == 1]] = new_id
-        models.append(models[worst])
-        models = refit(assign)
+    def settle(models, assign):
+        models = _refit(s, n_texels, models, assign, lobes, seed)
         for _ in range(rounds):
-            new, _ = reassign()
+            new, _ = _reassign(s, n_texels, models, has)
             if np.array_equal(new, assign):
                 break
             assign = new
-            models = refit(assign)
+            models = _refit(s, n_texels, models, assign, lobes, seed)
+        new, errs = _reassign(s, n_texels, models, has)
+        return models, new, _total(errs, new)
+
+    while len(models) < k:
+        errs_all = np.stack([texel_errors(s, m, n_texels) for m in models], axis=1)
+        per_cluster = [errs_all[assign == c, c].sum() for c in range(len(models))]
+        worst = int(np.argmax(per_cluster))
+        members = np.flatnonzero(assign == worst)
+        if members.size < 4:
+            break
+        candidates = []
+        lab = _two_means(_texel_features(s, models[worst], n_texels)[members], rng)
+        per_sample = errs_all[members, worst] / np.maximum(counts[members], 1)
+        lab_worst = (per_sample >= np.quantile(per_sample, 0.75)).astype(int)
+        for labels in (lab, lab_worst):
+            if labels.min() == labels.max():
+                continue
+            a = assign.copy()
+            a[members[labels == 1]] = len(models)
+            candidates.append(settle(models + [models[worst]], a))
+        if not candidates:
+            break
+        models, assign, _ = min(candidates, key=lambda c: c[2])
         if progress is not None:
             progress(len(models) / max(k, 1), f"{len(models)} of {k} basis materials")
-    final, errs = reassign()
+    final, errs = _reassign(s, n_texels, models, has)
     if not np.array_equal(final, assign):
         assign = final
-        models = refit(assign)
-        _, errs = reassign()
+        models = _refit(s, n_texels, models, assign, lobes, seed)
+        _, errs = _reassign(s, n_texels, models, has)
     totals = [float(errs[assign == c, c].sum()) for c in range(len(models))]
     return ClusterResult(models, assign, totals)
 

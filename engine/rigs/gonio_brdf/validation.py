@@ -64,18 +64,22 @@ def _cos_hemisphere(rng, n):
 
 
 class _Texels:
-    """Per texel: its face, region, true blend weight (from the fit's atlas)."""
+    """Per texel: its face, region, true blend weight (from the fit's atlas).
+
+    ``region`` is −1 for texels the fit did not fit from their own samples (seen in fewer than
+    ``fit.min_samples`` views: hidden where parts of the object meet, or never lit): their
+    weights are copied from the nearest fitted texel, so they say nothing about the fit and
+    the per-region figures leave them out (``texels_left_out`` counts them)."""
 
     def __init__(self, model, model_dir: Path, mesh):
-        from .atlas import face_normals  # noqa: F401  (atlas conventions)
-
         t = np.load(model_dir / "texels.npz")
         self.face = t["texel_face"].astype(np.int64)
         self.bary = t["texel_bary"].astype(float)
         cov = self.face >= 0
         self.covered = cov
-        self.region = np.full(self.face.shape, -1, np.int64)
-        self.region[cov] = np.asarray(mesh.face_region)[self.face[cov]]
+        self.all_region = np.full(self.face.shape, -1, np.int64)
+        self.all_region[cov] = np.asarray(mesh.face_region)[self.face[cov]]
+        self.region = np.where(np.asarray(model.mask, bool), self.all_region, -1)
         self.weight = np.zeros(self.face.shape)
         if mesh.vertex_weight is not None:
             f = np.asarray(mesh.faces)[self.face[cov]]
@@ -112,11 +116,12 @@ def _material_texels(rig, mesh, tex: _Texels) -> dict[str, np.ndarray]:
 
 def spectro_table(rig, root, model, mesh, tex: _Texels) -> dict:
     from . import materials
+    from .stages import material_tables
 
-    mats = {m["name"]: m for m in rig["object"]["materials"]}
+    tables = material_tables(rig)
     wi = np.array([[math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4)]])
     wo = np.array([[0.0, 0.0, 1.0]])
-    true_xyz = {n: _xyz_of_reflectance(materials.spectro_45_0(m, root)) for n, m in mats.items()}
+    true_xyz = {n: _xyz_of_reflectance(materials.spectro_45_0(m, root)) for n, m in tables.items()}
     rows = {}
     names = list(mesh.region_names)
     weights = model.weights.astype(float)
@@ -161,6 +166,10 @@ def spectro_table(rig, root, model, mesh, tex: _Texels) -> dict:
             "texels": r["texels"],
         }
     regions_only = [k for k in de00 if "/" not in k]
+    for key in rows:
+        if "/" not in key:
+            r = names.index(key)
+            table[key]["texels_left_out"] = int(((tex.all_region == r) & (tex.region != r)).sum())
     de00["mean"] = float(np.mean([de00[k] for k in regions_only]))
     de76["mean"] = float(np.mean([de76[k] for k in regions_only]))
     return {
@@ -177,7 +186,9 @@ def brdf_errors(rig, root, model, mesh, tex: _Texels) -> dict:
     n = rig["validation"]["brdf_pairs"]
     rng = np.random.default_rng(PAIR_SEED)
     wi, wo = _cos_hemisphere(rng, n), _cos_hemisphere(rng, n)
-    mats = {m["name"]: m for m in rig["object"]["materials"]}
+    from .stages import material_tables
+
+    mats = material_tables(rig)
     weights = model.weights.astype(float)
     out, texels = {}, {}
     for name, sel in _material_texels(rig, mesh, tex).items():
@@ -194,7 +205,7 @@ def photo_comparison(capture, rig, model, unc_model, progress, out_dir: Path) ->
     from ...plotting import pyplot, save_png
     from ...sim.runtime import mitsuba
     from . import model_render, resample, simulate
-    from .stages import spectral_variant
+    from .stages import sim_rig, spectral_variant
 
     calib = capture.index["calibration"]
     views = [v for v in calib["views"] if v["holdout"]]
@@ -208,7 +219,13 @@ def photo_comparison(capture, rig, model, unc_model, progress, out_dir: Path) ->
         mi, _ = mitsuba(None, "spectral")
         truth = np.asarray(
             simulate.render_truth_xyz(
-                rig, calib, view, spectral_variant(None), rig["validation"]["holdout_spp"], None
+                sim_rig(rig),
+                calib,
+                view,
+                spectral_variant(None),
+                rig["validation"]["holdout_spp"],
+                None,
+                capture.rig_root,
             ),
             float,
         )
@@ -218,7 +235,7 @@ def photo_comparison(capture, rig, model, unc_model, progress, out_dir: Path) ->
         )
         geo = resample.geometry_scene(mi, model.vertices, model.faces)
         depth = resample.depth_map(geo, cam)
-        clean = resample.edge_free(depth, 0.01 * geo.size_mm)
+        clean = resample.edge_free(depth, resample.EDGE_TOL * geo.size_mm)
         bright = truth[..., 1] > 0.01 * white[1]
         use = bright & clean
         left_out += int((bright & ~clean).sum())
