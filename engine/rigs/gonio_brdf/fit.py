@@ -184,9 +184,8 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
     fitcfg = rig["fit"]
     mesh = objects.build_object(rig, capture.rig_root, segments=rig["object"]["segments"])
     progress.update(0.08, "unwrapping the object (xatlas)")
-    at = atlas_mod.unwrap(
-        mesh.vertices, mesh.faces, fitcfg["atlas_px"], corner_normals=corner_normals(mesh)
-    )
+    cn = corner_normals(mesh)
+    at = atlas_mod.unwrap(mesh.vertices, mesh.faces, fitcfg["atlas_px"], corner_normals=cn)
     mi, _ = mitsuba(None, "spectral")
     geo = resample.geometry_scene(mi, mesh.vertices, mesh.faces)
     chart = calib["chart"]
@@ -248,6 +247,7 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
             uv=at.uv,
             weights=w_filled.astype(np.float32),
             mask=known,
+            normals=cn,
         )
         sub = model_dir if tag == "calibrated" else model_dir / "uncalibrated"
         sub.mkdir(parents=True, exist_ok=True)

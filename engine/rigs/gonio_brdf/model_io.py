@@ -48,6 +48,9 @@ class SvbrdfModel:
     uv: np.ndarray  # (Va, 2) float64 in [0, 1], u right, v up
     weights: np.ndarray  # (H, W, K) float32 >= 0
     mask: np.ndarray  # (H, W) bool: texels that were fitted
+    # (F, 3, 3) shading normal at each face corner (smooth shading, as the capture was
+    # rendered); None: the faces' geometric normals
+    normals: np.ndarray | None = None
 
     @property
     def atlas_px(self) -> tuple[int, int]:
@@ -145,8 +148,13 @@ def write_svbrdf_model(
         uv=np.asarray(model.uv, dtype=np.float64),
         weights=np.asarray(model.weights, dtype=np.float32),
         mask=np.asarray(model.mask, dtype=bool),
+        normals=None if model.normals is None else np.asarray(model.normals, np.float64),
     )
     check_model(model)
+    if model.normals is not None and model.normals.shape != (len(model.faces), 3, 3):
+        raise BadInput(
+            f"model.normals: shape {model.normals.shape}; expected ({len(model.faces)}, 3, 3)"
+        )
     root = Path(model_dir)
     root.mkdir(parents=True, exist_ok=True)
     _write_obj(root / MESH_FILE, model.vertices, model.uv, model.faces)
@@ -178,6 +186,7 @@ def write_svbrdf_model(
             "atlas_uv": model.uv,
             "weights": model.weights,
             "texel_mask": model.mask,
+            **({} if model.normals is None else {"atlas_corner_normals": model.normals}),
         },
         extra_files=[MESH_FILE, *names],
     )
@@ -228,7 +237,15 @@ def read_svbrdf_model(model_dir: str | Path) -> SvbrdfModel:
         uv=arrays["atlas_uv"].astype(np.float64),
         weights=arrays["weights"],
         mask=arrays["texel_mask"],
+        normals=arrays["atlas_corner_normals"].astype(np.float64)
+        if "atlas_corner_normals" in arrays
+        else None,
     )
+    if model.normals is not None and model.normals.shape != (len(model.faces), 3, 3):
+        raise BadInput(
+            f"{root / 'arrays.npz'}: arrays.atlas_corner_normals: shape {model.normals.shape}; "
+            f"expected ({len(model.faces)}, 3, 3)"
+        )
     check_model(model, where=f"{root / 'arrays.npz'}: arrays", names=ARRAY_KEYS)
     if list(res.get("atlas_px", [])) != list(model.atlas_px):
         raise BadInput(

@@ -13,13 +13,12 @@ Y = 1), for one point light:
 - ``t_j``: bilinear lookup of the weight atlas at the hit point's interpolated UV (texel centres
   at u = (j + 0.5)/W, v = 1 − (i + 0.5)/H, clamped at the atlas border — Blender's Image Texture
   with Linear interpolation and EXTEND extension, which the import uses);
-- ``f_j``: :func:`lafortune.evaluate` (one-sided) in the local frame of the **geometric (face)
-  normal**, counter-clockwise winding = outside. Why geometric: the model folder stores no
-  normals (``atlas_mesh.obj`` has ``v``/``vt`` only), Mitsuba casts against flat triangles, and
-  the Blender import is flat-shaded, so the engine, Mitsuba and Blender shade with the same
-  normal; interpolated normals would need per-vertex normals the model does not carry. The
-  tangents are the Duff et al. (2017) frame of the normal (they matter only for anisotropic
-  lobes, Cx ≠ Cy).
+- ``f_j``: :func:`lafortune.evaluate` (one-sided) in the local frame of the **shading
+  normal**: the model's corner normals (``SvbrdfModel.normals``, the smooth normals the
+  capture was rendered with) interpolated at the hit, as Mitsuba interpolates vertex normals;
+  the geometric (face) normal when the model has none (then the Blender import's flat shading
+  agrees too). cos θi is taken in the same frame (Mitsuba's BSDF convention). The tangents are
+  the Duff et al. (2017) frame of the normal (they matter only for anisotropic lobes, Cx ≠ Cy).
 - units: lengths in mm, so with ``intensity`` in W/sr the result is in W/(sr·mm²) per unit of
   the model's white; multiply by 1e6 for W/(sr·m²) (Blender renders in metres).
 
@@ -158,8 +157,13 @@ def render_model(
             idx = np.nonzero(hit)[0]
             p = orig[idx] + t[idx, None] * dirs[idx]
             f_idx = prim[idx]
-            n = normals[f_idx]
+            n_geo = normals[f_idx]
             bary = _barycentric(p, model.vertices[model.faces[f_idx]])
+            if model.normals is None:
+                n = n_geo
+            else:  # smooth shading: the corner normals interpolated, as Mitsuba does
+                n = np.einsum("nk,nkc->nc", bary, model.normals[f_idx])
+                n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
             uv = np.einsum("nk,nkc->nc", bary, model.uv[model.faces[f_idx]])
             to_light = light - p
             r2 = (to_light**2).sum(-1)
@@ -168,7 +172,7 @@ def render_model(
             cos_i = (wi_w * n).sum(-1)
             lit = (cos_i > 0) & ((wo_w * n).sum(-1) > 0)
             # shadow rays: t in units of |to_light|, so an occluder sits at t < 1
-            o_s = p + n * eps
+            o_s = p + n_geo * eps
             d_s = light - o_s
             ts, _ = cast(o_s[lit], d_s[lit])
             unshadowed = np.zeros(len(idx), bool)
