@@ -80,12 +80,39 @@ class ColourPath:
         return colour_chart.delta_e2000(self.to_xyz(self.chart_rates), self.chart_xyz, white)
 
 
-def chart_rates(dn_images: list[np.ndarray], times: list[float], calib: dict) -> np.ndarray:
-    """(24, 3) camera rates of the patches, each corrected to the chart centre's irradiance."""
+def robertson_response(dn_images: list[np.ndarray], times: list[float], calib: dict):
+    """The inverse response recovered from the chart's exposure series (Robertson et al.
+    2003): the lab's alternative to a calibrated response. Its per-channel scale is
+    arbitrary (1 at the middle code); the chart characterisation absorbs it."""
+    from . import robertson
+
+    cam = camera_model(calib)
+    codes = [np.asarray(d).astype(np.uint16) for d in dn_images]
+    rec = robertson.recover_response(codes, times, levels=cam.dn_max + 1, sample_pixels=200_000)
+    return rec.inverse_response
+
+
+def robertson_rates(dn_images, times, inverse_response) -> tuple[np.ndarray, np.ndarray]:
+    """Camera rates (H, W, 3; NaN unresolved) and the unresolved mask, by Robertson's merge."""
+    from . import robertson
+
+    codes = [np.asarray(d).astype(np.uint16) for d in dn_images]
+    m = robertson.merge_known_response(codes, times, inverse_response)
+    return m.radiance, m.unresolved
+
+
+def chart_rates(
+    dn_images: list[np.ndarray], times: list[float], calib: dict, inverse_response=None
+) -> np.ndarray:
+    """(24, 3) camera rates of the patches, each corrected to the chart centre's irradiance;
+    with ``inverse_response`` (Robertson) in its units, else the calibrated response's."""
     cam = camera_model(calib)
     chart = calib["chart"]
-    merged = cam.merge_hdr([np.asarray(d, float) for d in dn_images], list(times))
-    rates = merged / cam.full_well_e  # fraction of full well per second
+    if inverse_response is None:
+        merged = cam.merge_hdr([np.asarray(d, float) for d in dn_images], list(times))
+        rates = merged / cam.full_well_e  # fraction of full well per second
+    else:
+        rates, _ = robertson_rates(dn_images, times, inverse_response)
     out = []
     idx = chart["patch_index"]
     boxes = [chart["patch_boxes_px"][i] for i in idx]
@@ -175,6 +202,15 @@ def merge_view(
     dev = [np.asarray(d, float) / cam.dn_max for d in dn_images]
     m = hdr.merge_device_images(dev, times, to_xyz, saturation, dark, what)
     return hdr.HdrMerge(m.xyz * top / 100.0, m.weight_sum, m.unresolved, m.too_bright, m.too_dark)
+
+
+def robertson_view(dn_images, times, path: ColourPath, inverse_response, what: str):
+    """A view merged by Robertson's estimator with the recovered response, then converted."""
+    rates, unresolved = robertson_rates(dn_images, times, inverse_response)
+    bad = ~np.all(np.isfinite(rates), axis=-1) | unresolved
+    xyz = np.asarray(path.to_xyz(np.nan_to_num(rates).reshape(-1, 3))).reshape(rates.shape)
+    xyz[bad] = np.nan
+    return hdr.HdrMerge(xyz, np.where(bad, 0.0, 1.0), bad, None, None)
 
 
 def white_y_check(path: ColourPath) -> float:

@@ -55,6 +55,14 @@ FIGURE_SPECS = (
         cap_rel=0.15,
     ),
     FigureSpec(
+        "calibrated_delta_e2000_vs_photo_mean",
+        "ΔE2000",
+        "the held-out view's ΔE2000 of the colour-managed fit of the same data",
+        floor_abs=0.1,
+        cap_abs=0.5,
+        cap_rel=0.15,
+    ),
+    FigureSpec(
         "brdf_rel_rms",
         "1",
         "relative RMS of the fitted against the true BRDF over fixed direction pairs",
@@ -88,6 +96,7 @@ def scene_figures(validation: dict) -> dict[str, float]:
     if "delta_e2000_vs_photo_mean" in v:
         out["delta_e2000_vs_photo_mean"] = v["delta_e2000_vs_photo_mean"]
         out["uncalibrated_delta_e2000_vs_photo_mean"] = v["uncalibrated_delta_e2000_vs_photo_mean"]
+        out["calibrated_delta_e2000_vs_photo_mean"] = v["calibrated_delta_e2000_vs_photo_mean"]
     for name, value in v.get("brdf_rel_rms", {}).items():
         out[f"{name}: brdf_rel_rms"] = value
     return out

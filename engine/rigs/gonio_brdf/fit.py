@@ -24,12 +24,19 @@ def _colour_paths(capture, calib: dict, rig: dict, model_dir: Path) -> dict[str,
 
     times = calib["exposure_times_s"]
     dn = read_frame_images(capture, "chart")
-    rates = cp.chart_rates(dn, times, calib)
+    inv = None
+    if rig["fit"]["hdr_method"] == "robertson":
+        inv = cp.robertson_response(dn, times, calib)
+    rates = cp.chart_rates(dn, times, calib, inv)
     names = calib["chart"]["patch_names"]
     xyz = cp.reference_xyz(calib)
     paths = {key: cp.float_path(rates, xyz, key, names) for key in METHODS}
     paths["uncalibrated"] = cp.uncalibrated_path(rates, xyz, names)
+    for p in paths.values():
+        p.details["inverse_response"] = inv
     want = rig["fit"]["characterisation"]
+    if inv is not None:  # the ICC path works on device values through the thesis merge
+        return paths
     try:
         paths["icc"] = icc_path(dn, times, calib, rates, xyz, names, model_dir)
     except BadInput:
@@ -146,9 +153,16 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
     primary = "uncalibrated" if rig["fit"]["colour_management"] == "uncalibrated" else want
     colour = {
         "primary": primary,
+        "hdr_method": rig["fit"]["hdr_method"],
         "chart_delta_e2000": chart,
         "chart_leave_one_out_delta_e2000": loo,
-        "paths": {k: {"method": p.method, **p.details} for k, p in paths.items()},
+        "paths": {
+            k: {
+                "method": p.method,
+                **{a: b for a, b in p.details.items() if a != "inverse_response"},
+            }
+            for k, p in paths.items()
+        },
     }
     write_json(model_dir / "colour.json", colour)
     if chart_only(rig):
@@ -163,13 +177,13 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
             extra_files=["colour.json"],
         )
         return {"chart_only": True}
-    comparison = (
-        "icc"
-        if primary == "uncalibrated" and want == "icc"
-        else (want if primary == "uncalibrated" else "uncalibrated")
-    )
-    if comparison not in paths:
-        comparison = "uncalibrated" if primary != "uncalibrated" else "finlayson2015_rp2"
+    # the same data fitted the other way: without colour management, or (when the rig asks
+    # for the uncalibrated fit) with the characterisation it names
+    comparison = want if primary == "uncalibrated" else "uncalibrated"
+    if comparison not in paths:  # the ICC path without ArgyllCMS
+        comparison = "finlayson2015_rp2"
+    colour["comparison"] = comparison
+    write_json(model_dir / "colour.json", colour)
     out = fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, comparison)
     out["fit_seconds"] = time.perf_counter() - t0
     return out
@@ -210,9 +224,13 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
         dn = read_frame_images(capture, view["id"])
         merged = {}
         for key in (primary, comparison):
-            merged[key] = cp.merge_view(
-                dn, times, calib, paths[key], fitcfg["saturation"], fitcfg["dark"], view["id"]
-            )
+            inv = paths[key].details.get("inverse_response")
+            if inv is not None:
+                merged[key] = cp.robertson_view(dn, times, paths[key], inv, view["id"])
+            else:
+                merged[key] = cp.merge_view(
+                    dn, times, calib, paths[key], fitcfg["saturation"], fitcfg["dark"], view["id"]
+                )
         m0 = merged[primary]
         unresolved += int(m0.unresolved.sum())
         vs = resample.view_samples(geo, at, view, g_ref, ~m0.unresolved)
@@ -223,7 +241,7 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
     n_tex = at.size * at.size
     K = fitcfg["clusters"] or _material_count(rig)
     results = {}
-    for tag, key in (("calibrated", primary), ("comparison", comparison)):
+    for tag, key in (("primary", primary), ("comparison", comparison)):
         samples = resample.brdf_samples(view_samples[key], images[key])
         per_texel = np.bincount(samples.texel, minlength=n_tex)
         enough = per_texel >= fitcfg["min_samples"]
@@ -234,7 +252,7 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
                 "are needed"
             )
         progress.update(
-            0.55 if tag == "calibrated" else 0.8, f"clustering {K} basis materials ({key})"
+            0.55 if tag == "primary" else 0.8, f"clustering {K} basis materials ({key})"
         )
         res = svbrdf_fit.cluster(s, n_tex, K, fitcfg["lobes"], seed=rig["seed"])
         w = svbrdf_fit.project(s, res.models, n_tex).reshape(at.size, at.size, K)
@@ -249,7 +267,7 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
             mask=known,
             normals=cn,
         )
-        sub = model_dir if tag == "calibrated" else model_dir / "uncalibrated"
+        sub = model_dir if tag == "primary" else model_dir / "comparison"
         sub.mkdir(parents=True, exist_ok=True)
         info = {
             "colour_path": key,

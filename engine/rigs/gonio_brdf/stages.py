@@ -56,6 +56,12 @@ def check_rig(rig: dict) -> list[str]:
                 f"[{table}] elevation_min_deg = {t['elevation_min_deg']}: must not exceed "
                 f"elevation_max_deg = {t['elevation_max_deg']}"
             )
+    if rig["fit"]["hdr_method"] == "robertson" and rig["fit"]["characterisation"] == "icc":
+        problems.append(
+            "[fit] hdr_method = 'robertson': the ICC path applies its profile to each "
+            "exposure's device values before the thesis merge; use hdr_method = 'thesis' with "
+            "characterisation = 'icc', or a float characterisation with Robertson"
+        )
     if rig["views"]["holdout"] >= rig["views"]["count"]:
         problems.append(
             f"[views] holdout = {rig['views']['holdout']}: must be below count = "

@@ -313,7 +313,16 @@ def cluster(
 
 
 def project(s: Samples, models: list[LafortuneModel], n_texels: int) -> np.ndarray:
-    """Non-negative weights (n_texels, K) of every texel on the basis models (step 3)."""
+    """Non-negative weights (n_texels, K) of every texel on the basis models (step 3).
+
+    Per texel, the non-negative least-squares combination of all basis models competes with
+    the best single model (scaled) by the Bayesian information criterion, n·ln(RSS/n) +
+    k·ln(n) with n residuals and k non-zero weights: a texel of one material keeps one weight,
+    instead of small positive weights on the others that the non-negativity turns from
+    zero-mean noise into a bias (a few per cent of every neighbour's colour on each region);
+    a real mixture (the bust's patina, a pixel that straddles two materials) lowers the
+    residual by far more than the penalty and keeps its weights.
+    """
     from scipy.optimize import nnls
 
     K = len(models)
@@ -331,5 +340,22 @@ def project(s: Samples, models: list[LafortuneModel], n_texels: int) -> np.ndarr
         idx = order[a:b]
         A = basis[idx].reshape(-1, K)
         y = target[idx].reshape(-1)
-        weights[t], _ = nnls(A, y)
+        w_full, r_full = nnls(A, y)
+        if K == 1:
+            weights[t] = w_full
+            continue
+        aa = (A * A).sum(axis=0)
+        ay = A.T @ y
+        single = np.maximum(ay / np.maximum(aa, 1e-300), 0.0)
+        rss_single = (y * y).sum() - 2 * single * ay + single**2 * aa
+        j = int(np.argmin(rss_single))
+        n = y.size
+        k_full = int((w_full > 0).sum())
+        tiny = 1e-300
+        bic_full = n * math.log(max(r_full**2, tiny) / n) + k_full * math.log(n)
+        bic_one = n * math.log(max(rss_single[j], tiny) / n) + math.log(n)
+        if k_full > 1 and bic_one <= bic_full:
+            weights[t, j] = single[j]
+        else:
+            weights[t] = w_full
     return weights

@@ -16,8 +16,10 @@
   at the object; the mean over non-black pixels (true Y above 1 % of that white) that are not
   on a silhouette or depth edge (the left-out count is reported), and the mean with the
   thesis' ΔE < 30 rule.
-- **Fig. 5.1 analogue** (``uncalibrated_delta_e2000_vs_photo_mean``): the same data fitted
-  without colour management (model/uncalibrated), rendered and scored the same way.
+- **Fig. 5.1 analogue** (``uncalibrated_delta_e2000_vs_photo_mean`` beside
+  ``calibrated_delta_e2000_vs_photo_mean``): the same data fitted with and without colour
+  management (camera RGB as sRGB); the rig's primary fit is in ``model/``, the other in
+  ``model/comparison/``; both rendered and scored the same way.
 - **BRDF error** (``brdf_rel_rms``, per material): the region's mean fitted BRDF against the
   true BRDF over a fixed set of direction pairs (``validation.brdf_pairs``, both directions
   cosine-distributed over the hemisphere, seed 2718): ``sqrt(Σ|f̂ − f|² / Σ|f|²)`` over the
@@ -201,7 +203,16 @@ def brdf_errors(rig, root, model, mesh, tex: _Texels) -> dict:
     return {"brdf_rel_rms": out, "brdf_texels": texels}
 
 
-def photo_comparison(capture, rig, model, unc_model, progress, out_dir: Path) -> dict:
+def _means(de: np.ndarray) -> tuple[float, float]:
+    """Mean ΔE over the pixels, and the mean with the thesis' ΔE < 30 rule."""
+    if de.size == 0:
+        return math.nan, math.nan
+    below = de[de < 30]
+    return float(de.mean()), float(below.mean()) if below.size else math.nan
+
+
+def photo_comparison(capture, rig, models: dict, progress, out_dir: Path) -> dict:
+    """ΔE2000 of each model (``{"calibrated": m, "uncalibrated": m}``) on the held-out views."""
     from ...plotting import pyplot, save_png
     from ...sim.runtime import mitsuba
     from . import model_render, resample, simulate
@@ -212,7 +223,7 @@ def photo_comparison(capture, rig, model, unc_model, progress, out_dir: Path) ->
     d = rig["light"]["distance_mm"]
     white = colour_chart.white_xyz("D50") / (math.pi * d * d)
     per_view = []
-    de_all, de_unc_all = [], []
+    des: dict[str, list] = {k: [] for k in models}
     left_out = 0
     for view in views:
         cam = poses.camera_from_json(view["camera"])
@@ -229,61 +240,45 @@ def photo_comparison(capture, rig, model, unc_model, progress, out_dir: Path) ->
             ),
             float,
         )
-        fitted = np.asarray(model_render.render_model(model, cam, view["light_mm"], 1.0, mi), float)
-        unc = np.asarray(
-            model_render.render_model(unc_model, cam, view["light_mm"], 1.0, mi), float
-        )
-        geo = resample.geometry_scene(mi, model.vertices, model.faces)
+        first = next(iter(models.values()))
+        geo = resample.geometry_scene(mi, first.vertices, first.faces)
         depth = resample.depth_map(geo, cam)
         clean = resample.edge_free(depth, resample.EDGE_TOL * geo.size_mm)
         bright = truth[..., 1] > 0.01 * white[1]
         use = bright & clean
         left_out += int((bright & ~clean).sum())
-        de, _ = _lab_de(fitted[use], truth[use], white)
-        de_u, _ = _lab_de(unc[use], truth[use], white)
-        de_all.append(de)
-        de_unc_all.append(de_u)
-        img = np.full(truth.shape[:2], np.nan)
-        img[use] = de
+        rec = {"view": view["id"], "pixels": int(use.sum())}
         plt = pyplot()
-        fig, ax = plt.subplots(1, 2, figsize=(8, 3.6))
-        im = ax[0].imshow(img, vmin=0, vmax=50, cmap="inferno")
-        ax[0].set_title(f"ΔE2000, fitted model ({view['id']})")
-        img_u = np.full(truth.shape[:2], np.nan)
-        img_u[use] = de_u
-        ax[1].imshow(img_u, vmin=0, vmax=50, cmap="inferno")
-        ax[1].set_title("ΔE2000, uncalibrated")
-        for a in ax:
+        fig, ax = plt.subplots(1, len(models), figsize=(4 * len(models), 3.6))
+        ax = np.atleast_1d(ax)
+        for a, (label, model) in zip(ax, models.items(), strict=True):
+            img = np.asarray(model_render.render_model(model, cam, view["light_mm"], 1.0, mi))
+            de, _ = _lab_de(img[use], truth[use], white)
+            des[label].append(de)
+            rec[label] = float(de.mean()) if de.size else math.nan
+            shown = np.full(truth.shape[:2], np.nan)
+            shown[use] = de
+            im = a.imshow(shown, vmin=0, vmax=50, cmap="inferno")
+            a.set_title(f"ΔE2000, {label} ({view['id']})")
             a.set_axis_off()
-        fig.colorbar(im, ax=ax, shrink=0.8, label="ΔE2000 (0-50, as thesis fig. 5.3)")
+            _write_exr(out_dir / f"model_{label}_{view['id']}.exr", img)
+        fig.colorbar(im, ax=list(ax), shrink=0.8, label="ΔE2000 (0-50, as thesis fig. 5.3)")
         save_png(fig, out_dir / f"delta_e_{view['id']}.png")
         plt.close(fig)
         _write_exr(out_dir / f"truth_{view['id']}.exr", truth)
-        _write_exr(out_dir / f"model_{view['id']}.exr", fitted)
-        per_view.append(
-            {
-                "view": view["id"],
-                "pixels": int(use.sum()),
-                "mean": float(de.mean()),
-                "uncalibrated_mean": float(de_u.mean()),
-            }
-        )
-    de = np.concatenate(de_all) if de_all else np.zeros(0)
-    de_u = np.concatenate(de_unc_all) if de_unc_all else np.zeros(0)
-    return {
-        "delta_e2000_vs_photo_mean": float(de.mean()) if de.size else math.nan,
-        "delta_e2000_vs_photo_mean_below_30": float(de[de < 30].mean())
-        if (de < 30).any()
-        else math.nan,
-        "uncalibrated_delta_e2000_vs_photo_mean": float(de_u.mean()) if de_u.size else math.nan,
-        "uncalibrated_delta_e2000_vs_photo_mean_below_30": float(de_u[de_u < 30].mean())
-        if (de_u < 30).any()
-        else math.nan,
-        "photo_pixels": int(de.size),
+        per_view.append(rec)
+    out = {
+        "photo_pixels": int(sum(v["pixels"] for v in per_view)),
         "photo_pixels_left_out_edges": left_out,
         "photo_views": per_view,
         "photo_images": [f"delta_e_{v['view']}.png" for v in per_view],
     }
+    for label in models:
+        de = np.concatenate(des[label]) if des[label] else np.zeros(0)
+        mean, below = _means(de)
+        out[f"{label}_delta_e2000_vs_photo_mean"] = mean
+        out[f"{label}_delta_e2000_vs_photo_mean_below_30"] = below
+    return out
 
 
 def _write_exr(path: Path, rgb: np.ndarray) -> None:
@@ -314,29 +309,41 @@ def validate_model(capture, model_dir: Path, progress) -> dict:
         return out
     progress.update(0.05, "validation: reading the model")
     model = model_io.read_svbrdf_model(model_dir)
-    unc_model = model_io.read_svbrdf_model(model_dir / "uncalibrated")
+    comp_dir = model_dir / "comparison"
+    comp_model = model_io.read_svbrdf_model(comp_dir)
+    primary_unc = colour["primary"] == "uncalibrated"
+    # the two fits of the same data, by what they are (the primary is the one at model/)
+    labelled = {
+        "calibrated": (comp_model, comp_dir) if primary_unc else (model, model_dir),
+        "uncalibrated": (model, model_dir) if primary_unc else (comp_model, comp_dir),
+    }
     mesh = objects.build_object(rig, root, segments=rig["object"]["segments"])
     tex = _Texels(model, model_dir, mesh)
     progress.update(0.15, "validation: the 45/0 spectrophotometer table (Table 5.1)")
     out.update(spectro_table(rig, root, model, mesh, tex))
-    unc_table = spectro_table(
-        rig, root, unc_model, mesh, _Texels(unc_model, model_dir / "uncalibrated", mesh)
-    )
-    if unc_table:
-        out["uncalibrated_delta_e2000_vs_spectro"] = unc_table["delta_e2000_vs_spectro"]
+    for label, (m, d) in labelled.items():
+        table = spectro_table(rig, root, m, mesh, _Texels(m, d, mesh))
+        if table:
+            out[f"{label}_delta_e2000_vs_spectro"] = table["delta_e2000_vs_spectro"]
     progress.update(0.3, "validation: BRDF error over direction pairs")
     out.update(brdf_errors(rig, root, model, mesh, tex))
     progress.update(0.5, "validation: held-out view against its colorimetric photograph")
     vdir = model_dir / "validation"
     vdir.mkdir(parents=True, exist_ok=True)
-    out.update(photo_comparison(capture, rig, model, unc_model, progress, vdir))
+    photo = photo_comparison(capture, rig, {k: m for k, (m, _) in labelled.items()}, progress, vdir)
+    prim = "uncalibrated" if primary_unc else "calibrated"
+    photo["delta_e2000_vs_photo_mean"] = photo[f"{prim}_delta_e2000_vs_photo_mean"]
+    photo["delta_e2000_vs_photo_mean_below_30"] = photo[
+        f"{prim}_delta_e2000_vs_photo_mean_below_30"
+    ]
+    out.update(photo)
     try:
         from . import output
 
         progress.update(0.85, "validation: output for displays and print (§5.5)")
         first = out["photo_views"][0]["view"] if out.get("photo_views") else None
         if first is not None:
-            img = images_read_exr(vdir / f"model_{first}.exr")
+            img = images_read_exr(vdir / f"model_{prim}_{first}.exr")
             d = rig["light"]["distance_mm"]
             white_y = 1.0 / (math.pi * d * d)
             out["output"] = output.write_output_figures(img / white_y, vdir)

@@ -62,7 +62,8 @@ def write_report(capture, model_dir: Path, validation: dict, report_dir: Path) -
             f"{fmt(v['delta_e2000_vs_photo_mean'])} (ΔE < 30: "
             f"{fmt(v['delta_e2000_vs_photo_mean_below_30'])}); without colour management "
             f"(fig. 5.1 analogue): {fmt(v['uncalibrated_delta_e2000_vs_photo_mean'])} "
-            f"(ΔE < 30: {fmt(v['uncalibrated_delta_e2000_vs_photo_mean_below_30'])}).",
+            f"(ΔE < 30: {fmt(v['uncalibrated_delta_e2000_vs_photo_mean_below_30'])}); with "
+            f"colour management: {fmt(v['calibrated_delta_e2000_vs_photo_mean'])}.",
             "",
         ]
         imgs = [model_dir / "validation" / name for name in v.get("photo_images", [])]
