@@ -73,8 +73,8 @@ def check_characterisation(doc, where: str) -> list[str]:
         return [f"{where}: the top level is {type(doc).__name__}; expected a JSON object"]
     problems: list[str] = []
     fmt = doc.get("format")
-    if fmt != FORMAT:
-        problems.append(f"{where}: format = {fmt!r}; expected {FORMAT!r}")
+    if fmt != FORMAT:  # another kind of file: its other keys mean nothing here
+        return [f"{where}: format = {fmt!r}; expected {FORMAT!r} (see docs/gonio-brdf.md)"]
     method = doc.get("method")
     if method not in METHODS:
         problems.append(f"{where}: method = {method!r}; allowed: {', '.join(map(repr, METHODS))}")

@@ -19,7 +19,8 @@ written as R = G = B (a colour conversion needs RGB).
 - ``--method thesis``: §5.3 — the validity rule on device values (a sample is dropped if any
   channel ≥ ``--saturation`` × max code or all channels ≤ ``--dark`` × max code), the
   conversion to XYZ (Y 0..100), eq. 5.2 (:func:`.hdr.merge_device_images`). The thesis
-  weight needs values on 0..100: a table response is divided by its value at the top code.
+  weight needs values on 0..100: a table response is divided by its largest value at the
+  top code (one scale for all channels).
   ``--method robertson``: per channel x = Σ w t I / Σ w t² (:mod:`.robertson`) on the codes,
   with the same validity rule (a dropped sample counts in no channel); the colour conversion
   is applied to the merged linear RGB.
@@ -377,7 +378,9 @@ def hdr_merge(
         if inv is None:
             linear = device
         else:
-            scale = inv[-1]  # the thesis weight wants 0..100: the top code's value → 1
+            # the thesis weight wants 0..100: one scale for all channels (the table's
+            # channel gains are kept), the largest value at the top code → 1
+            scale = float(inv[-1].max())
             linear = [_apply_inverse(inv / scale, im.codes) for im in series]
         if to_xyz is None:
             if channels == 1:
