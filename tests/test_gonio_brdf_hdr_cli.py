@@ -301,3 +301,47 @@ def test_api_bad_times_list(tmp_path):
     _, paths = write_series(tmp_path)
     with pytest.raises(BadInput, match="strictly increasing"):
         hdr_merge(paths, [0.02, 0.01, 0.04, 0.08, 0.16, 0.32], tmp_path / "o.exr")
+
+
+def test_fast_thesis_merge_equals_hdr_merge_xyz():
+    from engine.rigs.gonio_brdf import hdr
+    from engine.rigs.gonio_brdf.hdr_cli import thesis_merge
+
+    rng = np.random.default_rng(5)
+    xyz = [rng.uniform(0, 110, (17, 23, 3)) for _ in range(4)]  # some Y > 100: weight 0
+    xyz[1][0, 0] = 0.0  # X+Y+Z = 0
+    valid = [rng.random((17, 23)) > 0.2 for _ in range(4)]
+    times = [0.1, 0.3, 0.9, 2.7]
+    ref = hdr.merge_xyz(xyz, times, valid)
+    fast, wsum = thesis_merge(xyz, times, valid, proxy="Y")
+    np.testing.assert_array_equal(np.isnan(fast).any(-1), ref.unresolved)
+    # float32 against float64: 1e-5 relative (the chromaticity division amplifies rounding)
+    np.testing.assert_allclose(fast, ref.xyz, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(wsum, ref.weight_sum, rtol=1e-5, atol=1e-7)
+
+
+def test_rgb_merge_by_hand_and_validity_table():
+    from engine.rigs.gonio_brdf import hdr
+    from engine.rigs.gonio_brdf.hdr_cli import merge_device_rgb, validity_masks
+    from engine.rigs.gonio_brdf.images import Image as Img
+
+    # one pixel, two exposures (1 s, 2 s): RGB (0.3, 0.6, 0.3) then (0.6, 0.9, 0.6):
+    # S = 1.2, 2.1; P = S/3 = 0.4, 0.7 → w0 = w(40), w1 = w(70); r = R/S, g = G/S averaged
+    # with w; P/T = 0.4, 0.35 averaged with w; RGB = (r, g, 1−r−g)·3P
+    a = np.array([[[0.3, 0.6, 0.3]]])
+    b = np.array([[[0.6, 0.9, 0.6]]])
+    out = merge_device_rgb([a, b], [a, b], [1.0, 2.0], 0.98, 0.002)
+    w0, w1 = hdr.thesis_weight(np.array([40.0, 70.0]))
+    r = (0.3 / 1.2 * w0 + 0.6 / 2.1 * w1) / (w0 + w1)
+    g = (0.6 / 1.2 * w0 + 0.9 / 2.1 * w1) / (w0 + w1)
+    p = (0.4 * w0 + 0.35 * w1) / (w0 + w1)
+    np.testing.assert_allclose(
+        out.xyz[0, 0], [3 * p * r, 3 * p * g, 3 * p * (1 - r - g)], rtol=1e-6
+    )
+    codes = np.random.default_rng(2).integers(0, 256, (9, 11, 3)).astype(np.uint8)
+    codes[0, 0] = 250  # 250/255 = 0.9804 ≥ 0.98
+    codes[0, 1] = [0, 0, 0]
+    im = Img("x", "png", codes / np.float32(255), codes, 8, 255.0, False)
+    over, under = validity_masks([im], 0.98, 0.002)
+    o, u = hdr.validity_mask(codes / np.float32(255), 0.98, 0.002)
+    assert np.array_equal(over[0], o) and np.array_equal(under[0], u) and o[0, 0] and u[0, 1]

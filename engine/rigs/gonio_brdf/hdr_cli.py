@@ -240,7 +240,103 @@ def _colour_converter(colour: str, channels: int):
     return to_xyz_icc, f"ICC profile {p.name} (D50 PCS)"
 
 
-# --- the thesis merge on device RGB (colour none) ---------------------------------------------
+# --- the thesis merge, fast: float32, block by block ----------------------------------------
+
+_BLOCK = 65536  # pixels per block: the temporaries stay in the CPU cache
+_W_SCALE = np.float32(5.0 / math.sqrt(8.0 * math.pi))
+
+
+def _thesis_weight32(Y: np.ndarray) -> np.ndarray:
+    """:func:`.hdr.thesis_weight` in float32 (Y on 0..100; 0 outside [0, 100])."""
+    ramp = np.where(Y <= 30, Y * Y * np.float32(1 / 900), np.float32(1))
+    ramp = np.where(Y > 80, (100 - Y) ** 2 * np.float32(1 / 400), ramp)
+    ramp[(Y < 0) | (Y > 100)] = 0
+    return _W_SCALE * np.exp((Y - 55) ** 2 * np.float32(-1 / 800)) * ramp
+
+
+def thesis_merge(
+    linear: Sequence[np.ndarray],
+    times_s: Sequence[float],
+    valid: Sequence[np.ndarray],
+    proxy: str = "Y",
+    planar_shape: tuple[int, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """eq. 5.1-5.2 in float32, block by block: (merged (H, W, 3), Σw (H, W)), NaN unresolved.
+
+    ``proxy = "Y"``: ``linear`` holds XYZ (Y on 0..100): chromaticities x = X/S, y = Y/S
+    (S = X+Y+Z) and Y — :func:`.hdr.merge_xyz` exactly, 10× faster on 1.5 MP. ``"mean"``:
+    ``linear`` holds device RGB (0..1 of full scale): r = R/S, g = G/S and the proxy
+    P = S/3 (×100 for the weight), the ``--colour none`` merge. ``planar_shape = (H, W)``:
+    the images are given planar, (3, H·W) float32 (no transposing copy).
+    """
+    shape = planar_shape or np.shape(linear[0])[:2]
+    n = shape[0] * shape[1]
+    if planar_shape is None:  # planar (3, n) copies: the block's channels are contiguous rows
+        flat = [np.ascontiguousarray(np.asarray(li, np.float32).reshape(n, 3).T) for li in linear]
+    else:
+        flat = [np.asarray(li, np.float32).reshape(3, n) for li in linear]
+    ok = [np.asarray(v, dtype=bool).reshape(n) for v in valid]
+    inv_t = [np.float32(1.0 / t) for t in times_s]
+    out = np.empty((n, 3), np.float32)
+    wsum = np.empty(n, np.float32)
+    mean = proxy == "mean"
+    for s0 in range(0, n, _BLOCK):
+        sl = slice(s0, min(n, s0 + _BLOCK))
+        m = sl.stop - sl.start
+        acc = np.zeros((3, m), np.float32)
+        ws = np.zeros(m, np.float32)
+        for j, li in enumerate(flat):
+            c0, c1, c2 = li[0, sl], li[1, sl], li[2, sl]
+            tot = c0 + c1 + c2
+            lum = tot * np.float32(1 / 3) if mean else c1
+            w = _thesis_weight32(lum * np.float32(100) if mean else lum)
+            w[~ok[j][sl]] = 0
+            pos = tot != 0
+            wr = np.divide(w, tot, out=np.zeros(m, np.float32), where=pos)
+            acc[0] += wr * c0
+            acc[1] += wr * c1
+            acc[2] += w * lum * inv_t[j]
+            ws += w
+        res = ws > 0
+        safe = np.where(res, ws, np.float32(1))
+        a, b, lum = acc[0] / safe, acc[1] / safe, acc[2] / safe
+        if mean:  # r, g, P → R, G, B with S = 3P
+            tot = 3 * lum
+            block_out = np.stack([a * tot, b * tot, (1 - a - b) * tot], axis=1)
+        else:  # x, y, Y → X, Y, Z (the inverse of eq. 5.1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                block_out = np.stack([a * lum / b, lum, (1 - a - b) * lum / b], axis=1)
+        block_out[~res] = np.nan
+        out[sl] = block_out
+        wsum[sl] = ws
+    return out.reshape(shape[0], shape[1], 3), wsum.reshape(shape[0], shape[1])
+
+
+def validity_masks(images: Sequence[Image], saturation: float, dark: float) -> tuple:
+    """(over, under) per image: :func:`.hdr.validity_mask` of the device values code / max.
+
+    For integer files through a table over the codes (exactly the same decision as on the
+    float32 device values, without converting every image to float64 and reducing along
+    the short channel axis: 0.46 s → 0.05 s for 7 × 1.5 MP here).
+    """
+    over, under = [], []
+    for im in images:
+        if im.codes is None:
+            o, u = hdr.validity_mask(im.pixels / np.float32(im.max_value), saturation, dark)
+        else:
+            # code / max is increasing in the code: each rule is a threshold on the largest
+            # channel code (any channel ≥ s ⟺ max ≥ s; all channels ≤ d ⟺ max ≤ d)
+            dev = np.arange(int(im.max_value) + 1, dtype=np.float32) / np.float32(im.max_value)
+            k_over = int(np.argmax(dev >= saturation)) if (dev >= saturation).any() else None
+            k_dark = int(np.nonzero(dev <= dark)[0].max()) if (dev <= dark).any() else -1
+            mx = im.codes[..., 0].copy()
+            for c in range(1, im.codes.shape[2]):
+                np.maximum(mx, im.codes[..., c], out=mx)
+            o = mx >= k_over if k_over is not None else np.zeros(mx.shape, bool)
+            u = mx <= k_dark if k_dark >= 0 else np.zeros(mx.shape, bool)
+        over.append(o)
+        under.append(u)
+    return over, under
 
 
 def merge_device_rgb(
@@ -249,34 +345,25 @@ def merge_device_rgb(
     times_s: Sequence[float],
     saturation: float,
     dark: float,
+    masks: tuple | None = None,
+    planar_shape: tuple[int, int] | None = None,
 ) -> hdr.HdrMerge:
     """eq. 5.1-5.2 on linear device RGB: proxy P = mean of the channels, chromaticities r, g.
 
     ``device``: the device values (0..1 of full scale) for the validity rule; ``linear``:
-    the linearised values (0..1). Returns RGB per second (``HdrMerge.xyz`` holds RGB).
+    the linearised values (0..1); ``masks``: (over, under) lists when known already
+    (:func:`validity_masks`), then ``device`` is not read; ``planar_shape``: ``linear`` is
+    planar (:func:`thesis_merge`). Returns RGB per second
+    (``HdrMerge.xyz`` holds RGB).
     """
-    hdr.check_series(device, times_s, "HDR merge")
-    over, under = zip(*(hdr.validity_mask(d, saturation, dark) for d in device), strict=True)
-    t = np.asarray(times_s, dtype=float)
-    shape = np.shape(linear[0])[:2]
-    wsum = np.zeros(shape)
-    acc = np.zeros((*shape, 3))  # Σ w r, Σ w g, Σ w P/T
-    for j, lin in enumerate(linear):
-        lin = np.asarray(lin, dtype=float)
-        s = lin.sum(axis=-1)
-        p = s / 3.0
-        w = hdr.thesis_weight(100.0 * p, ~(over[j] | under[j]))
-        safe = np.where(s > 0, s, 1.0)
-        acc[..., 0] += w * np.where(s > 0, lin[..., 0] / safe, 0.0)
-        acc[..., 1] += w * np.where(s > 0, lin[..., 1] / safe, 0.0)
-        acc[..., 2] += w * p / t[j]
-        wsum += w
+    if planar_shape is None:
+        hdr.check_series(linear, times_s, "HDR merge")
+    if masks is None:
+        masks = zip(*(hdr.validity_mask(d, saturation, dark) for d in device), strict=True)
+    over, under = masks
+    valid = [~(o | u) for o, u in zip(over, under, strict=True)]
+    rgb, wsum = thesis_merge(linear, times_s, valid, proxy="mean", planar_shape=planar_shape)
     unresolved = ~(wsum > 0)
-    safe = np.where(unresolved, 1.0, wsum)
-    r, g, p = acc[..., 0] / safe, acc[..., 1] / safe, acc[..., 2] / safe
-    s = 3.0 * p
-    rgb = np.stack([r * s, g * s, (1.0 - r - g) * s], axis=-1)
-    rgb[unresolved] = np.nan
     return hdr.HdrMerge(
         rgb,
         wsum,
@@ -347,10 +434,8 @@ def hdr_merge(
             "integer codes (8- or 16-bit PNG/TIFF); use --method thesis"
         )
     levels = 0 if first.is_float else int(first.max_value) + 1
-    device = [im.pixels / np.float32(im.max_value) for im in series]  # 0..1 of full scale
-    valid = None
-    if not first.is_float:
-        valid = [~(o | u) for o, u in (hdr.validity_mask(d, saturation, dark) for d in device)]
+    over, under = validity_masks(series, saturation, dark)
+    valid = [~(o | u) for o, u in zip(over, under, strict=True)]
     recovery = None
     if response == "linear":
         inv = (
@@ -375,33 +460,40 @@ def hdr_merge(
         write_response_table(save_response, inv, response_note)
 
     if method == "thesis":
-        if inv is None:
-            linear = device
+        if inv is None:  # float files: linear already, as stored
+            linear = [im.pixels for im in series]
         else:
             # the thesis weight wants 0..100: one scale for all channels (the table's
             # channel gains are kept), the largest value at the top code → 1
             scale = float(inv[-1].max())
-            linear = [_apply_inverse(inv / scale, im.codes) for im in series]
+            if to_xyz is not None:
+                linear = [_apply_inverse(inv / scale, im.codes) for im in series]
         if to_xyz is None:
-            if channels == 1:
-                device = [np.repeat(d, 3, axis=2) for d in device]
-                linear = [np.repeat(np.asarray(li), 3, axis=2) for li in linear]
-            merged = merge_device_rgb(device, linear, times, saturation, dark)
+            if inv is None:
+                if channels == 1:
+                    linear = [np.repeat(np.asarray(li), 3, axis=2) for li in linear]
+                planar = None
+            else:  # planar (3, H·W) straight from the table: no transposing copies
+                planar = (h, w)
+                linear = [_apply_inverse_planar(inv / scale, im.codes) for im in series]
+                if channels == 1:
+                    linear = [np.repeat(li, 3, axis=0) for li in linear]
+            merged = merge_device_rgb(
+                None, linear, times, saturation, dark, (over, under), planar_shape=planar
+            )
             space = "linear device RGB per second (1 = the full-scale value in 1 s)"
         else:
-            # hdr.merge_device_images with the linearisation between validity and to_xyz
-            over, under = zip(
-                *(hdr.validity_mask(d, saturation, dark) for d in device), strict=True
-            )
+            # hdr.merge_device_images with the linearisation between validity and to_xyz,
+            # eq. 5.2 by thesis_merge (float32, blockwise; equal to hdr.merge_xyz to 1e-5)
             xyz = [np.asarray(to_xyz(np.asarray(li, dtype=float)), dtype=float) for li in linear]
-            ok = [~(o | u) for o, u in zip(over, under, strict=True)]
-            m = hdr.merge_xyz(xyz, times, ok)
+            merged_xyz, wsum = thesis_merge(xyz, times, valid, proxy="Y")
+            unresolved = ~(wsum > 0)
             merged = hdr.HdrMerge(
-                m.xyz,
-                m.weight_sum,
-                m.unresolved,
-                too_bright=m.unresolved & np.all(over, axis=0),
-                too_dark=m.unresolved & np.all(under, axis=0),
+                merged_xyz,
+                wsum,
+                unresolved,
+                too_bright=unresolved & np.all(over, axis=0),
+                too_dark=unresolved & np.all(under, axis=0),
             )
             space = "CIE XYZ (D50 PCS), Y on the 0..100 scale per second"
         data = merged.xyz
@@ -434,7 +526,7 @@ def hdr_merge(
             "too_bright": int(merged_r.too_bright.sum()),
             "too_dark": int(merged_r.too_dark.sum()),
         }
-    usable = [int(v.sum()) for v in valid] if valid is not None else [h * w] * len(series)
+    usable = [int(v.sum()) for v in valid]
     summary = {
         "format": "acqlab-hdr-1",
         "out": str(out),
@@ -473,10 +565,16 @@ def hdr_merge(
 
 
 def _apply_inverse(inv: np.ndarray, codes: np.ndarray) -> np.ndarray:
-    """inv[code, channel] for codes (H, W, C)."""
-    out = np.empty(codes.shape, dtype=np.float64)
-    for c in range(codes.shape[2]):
-        out[..., c] = inv[:, c][codes[..., c]]
+    """inv[code, channel] for codes (H, W, C), float32 (H, W, C)."""
+    return np.moveaxis(_apply_inverse_planar(inv, codes), 0, -1).reshape(codes.shape)
+
+
+def _apply_inverse_planar(inv: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """inv[code, channel] for codes (H, W, C), float32 planar (C, H·W)."""
+    h, w, nc = codes.shape
+    out = np.empty((nc, h * w), dtype=np.float32)
+    for c in range(nc):
+        np.take(inv[:, c].astype(np.float32), codes[..., c].reshape(-1), out=out[c])
     return out
 
 
