@@ -35,7 +35,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from engine.rigs.gonio_brdf.hdr_cli import (  # noqa: E402
-    _apply_inverse_planar,
     merge_device_rgb,
     validity_masks,
 )
@@ -152,9 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     def thesis():  # what `python -m engine hdr --response FILE` does after reading the files
         files = [Image("", "png", None, im, 8, 255.0, False) for im in images]
         masks = validity_masks(files, 0.98, 0.002)
-        lin = [_apply_inverse_planar(inv / scale, im) for im in images]
-        h, w = images[0].shape[:2]
-        return merge_device_rgb(None, lin, times, 0.98, 0.002, masks, planar_shape=(h, w))
+        return merge_device_rgb(None, images, times, 0.98, 0.002, masks, tables=inv / scale)
 
     t_th, th = best(thesis, args.repeat)
     th_rgb = th.xyz * scale  # back to the shared units

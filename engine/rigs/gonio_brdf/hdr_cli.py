@@ -260,6 +260,7 @@ def thesis_merge(
     valid: Sequence[np.ndarray],
     proxy: str = "Y",
     planar_shape: tuple[int, int] | None = None,
+    tables: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """eq. 5.1-5.2 in float32, block by block: (merged (H, W, 3), Σw (H, W)), NaN unresolved.
 
@@ -267,11 +268,16 @@ def thesis_merge(
     (S = X+Y+Z) and Y — :func:`.hdr.merge_xyz` exactly, 10× faster on 1.5 MP. ``"mean"``:
     ``linear`` holds device RGB (0..1 of full scale): r = R/S, g = G/S and the proxy
     P = S/3 (×100 for the weight), the ``--colour none`` merge. ``planar_shape = (H, W)``:
-    the images are given planar, (3, H·W) float32 (no transposing copy).
+    the images are given planar, (3, H·W) float32 (no transposing copy). ``tables``
+    (L, 3): ``linear`` holds integer codes (H, W, C) and the linear values are
+    ``tables[code, channel]``, looked up block by block (grey codes feed all three).
     """
     shape = planar_shape or np.shape(linear[0])[:2]
     n = shape[0] * shape[1]
-    if planar_shape is None:  # planar (3, n) copies: the block's channels are contiguous rows
+    if tables is not None:  # codes (n, C) and float32 tables: looked up per block
+        flat = [np.asarray(li).reshape(n, -1) for li in linear]
+        tabs = [np.ascontiguousarray(tables[:, c], dtype=np.float32) for c in range(3)]
+    elif planar_shape is None:  # planar (3, n) copies: a block's channels are contiguous rows
         flat = [np.ascontiguousarray(np.asarray(li, np.float32).reshape(n, 3).T) for li in linear]
     else:
         flat = [np.asarray(li, np.float32).reshape(3, n) for li in linear]
@@ -286,7 +292,12 @@ def thesis_merge(
         acc = np.zeros((3, m), np.float32)
         ws = np.zeros(m, np.float32)
         for j, li in enumerate(flat):
-            c0, c1, c2 = li[0, sl], li[1, sl], li[2, sl]
+            if tables is None:
+                c0, c1, c2 = li[0, sl], li[1, sl], li[2, sl]
+            else:
+                cb = li[sl]
+                k = [0, 1, 2] if cb.shape[1] == 3 else [0, 0, 0]
+                c0, c1, c2 = (tabs[c].take(cb[:, k[c]]) for c in range(3))
             tot = c0 + c1 + c2
             lum = tot * np.float32(1 / 3) if mean else c1
             w = _thesis_weight32(lum * np.float32(100) if mean else lum)
@@ -347,22 +358,25 @@ def merge_device_rgb(
     dark: float,
     masks: tuple | None = None,
     planar_shape: tuple[int, int] | None = None,
+    tables: np.ndarray | None = None,
 ) -> hdr.HdrMerge:
     """eq. 5.1-5.2 on linear device RGB: proxy P = mean of the channels, chromaticities r, g.
 
     ``device``: the device values (0..1 of full scale) for the validity rule; ``linear``:
     the linearised values (0..1); ``masks``: (over, under) lists when known already
     (:func:`validity_masks`), then ``device`` is not read; ``planar_shape``: ``linear`` is
-    planar (:func:`thesis_merge`). Returns RGB per second
+    planar; ``tables``: ``linear`` holds codes (:func:`thesis_merge`). Returns RGB per second
     (``HdrMerge.xyz`` holds RGB).
     """
-    if planar_shape is None:
+    if planar_shape is None and tables is None:
         hdr.check_series(linear, times_s, "HDR merge")
     if masks is None:
         masks = zip(*(hdr.validity_mask(d, saturation, dark) for d in device), strict=True)
     over, under = masks
     valid = [~(o | u) for o, u in zip(over, under, strict=True)]
-    rgb, wsum = thesis_merge(linear, times_s, valid, proxy="mean", planar_shape=planar_shape)
+    rgb, wsum = thesis_merge(
+        linear, times_s, valid, proxy="mean", planar_shape=planar_shape, tables=tables
+    )
     unresolved = ~(wsum > 0)
     return hdr.HdrMerge(
         rgb,
@@ -472,16 +486,24 @@ def hdr_merge(
             if inv is None:
                 if channels == 1:
                     linear = [np.repeat(np.asarray(li), 3, axis=2) for li in linear]
-                planar = None
-            else:  # planar (3, H·W) straight from the table: no transposing copies
-                planar = (h, w)
-                linear = [_apply_inverse_planar(inv / scale, im.codes) for im in series]
+            else:  # codes and the table: linearised block by block inside the merge
+                tables = inv / scale
                 if channels == 1:
-                    linear = [np.repeat(li, 3, axis=0) for li in linear]
+                    tables = np.repeat(tables, 3, axis=1)
             merged = merge_device_rgb(
-                None, linear, times, saturation, dark, (over, under), planar_shape=planar
+                None,
+                [im.codes for im in series] if inv is not None else linear,
+                times,
+                saturation,
+                dark,
+                (over, under),
+                tables=None if inv is None else tables,
             )
-            space = "linear device RGB per second (1 = the full-scale value in 1 s)"
+            space = "linear device RGB per second (1 = " + (
+                "the full-scale value in 1 s)"
+                if inv is None or response == "linear"
+                else "the response's largest value at the top code, in 1 s)"
+            )
         else:
             # hdr.merge_device_images with the linearisation between validity and to_xyz,
             # eq. 5.2 by thesis_merge (float32, blockwise; equal to hdr.merge_xyz to 1e-5)
