@@ -34,11 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from engine.rigs.gonio_brdf.hdr_cli import (  # noqa: E402
-    merge_device_rgb,
-    validity_masks,
-)
-from engine.rigs.gonio_brdf.images import Image  # noqa: E402
+from engine.rigs.gonio_brdf.hdr_cli import merge_device_rgb  # noqa: E402
 from engine.rigs.gonio_brdf.robertson import merge_known_response, recover_response  # noqa: E402
 
 
@@ -149,9 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     scale = float(inv[-1].max())
 
     def thesis():  # what `python -m engine hdr --response FILE` does after reading the files
-        files = [Image("", "png", None, im, 8, 255.0, False) for im in images]
-        masks = validity_masks(files, 0.98, 0.002)
-        return merge_device_rgb(None, images, times, 0.98, 0.002, masks, tables=inv / scale)
+        merged, _ = merge_device_rgb(
+            None, images, times, 0.98, 0.002, tables=inv / scale, max_value=255.0
+        )
+        return merged
 
     t_th, th = best(thesis, args.repeat)
     th_rgb = th.xyz * scale  # back to the shared units

@@ -330,7 +330,8 @@ def test_rgb_merge_by_hand_and_validity_table():
     # with w; P/T = 0.4, 0.35 averaged with w; RGB = (r, g, 1−r−g)·3P
     a = np.array([[[0.3, 0.6, 0.3]]])
     b = np.array([[[0.6, 0.9, 0.6]]])
-    out = merge_device_rgb([a, b], [a, b], [1.0, 2.0], 0.98, 0.002)
+    out, usable = merge_device_rgb([a, b], [a, b], [1.0, 2.0], 0.98, 0.002)
+    assert usable == [1, 1]
     w0, w1 = hdr.thesis_weight(np.array([40.0, 70.0]))
     r = (0.3 / 1.2 * w0 + 0.6 / 2.1 * w1) / (w0 + w1)
     g = (0.6 / 1.2 * w0 + 0.9 / 2.1 * w1) / (w0 + w1)
@@ -345,3 +346,26 @@ def test_rgb_merge_by_hand_and_validity_table():
     over, under = validity_masks([im], 0.98, 0.002)
     o, u = hdr.validity_mask(codes / np.float32(255), 0.98, 0.002)
     assert np.array_equal(over[0], o) and np.array_equal(under[0], u) and o[0, 0] and u[0, 1]
+
+
+def test_validity_inside_the_merge_equals_the_masks():
+    from engine.rigs.gonio_brdf.hdr_cli import merge_device_rgb, validity_masks
+    from engine.rigs.gonio_brdf.images import Image as Img
+
+    rng = np.random.default_rng(8)
+    codes = [rng.integers(0, 256, (13, 70, 3)).astype(np.uint8) for _ in range(3)]
+    codes[0][:2] = 255  # saturated and black rows: too bright / too dark somewhere
+    codes[1][:2] = 255
+    codes[2][:2] = 255
+    for c in codes:
+        c[2:4] = 0
+    inv = np.repeat((np.arange(256) / 255.0)[:, None], 3, axis=1)
+    files = [Img("x", "png", c / np.float32(255), c, 8, 255.0, False) for c in codes]
+    masks = validity_masks(files, 0.98, 0.002)
+    a, ua = merge_device_rgb(None, codes, [1, 2, 4], 0.98, 0.002, masks, tables=inv)
+    b, ub = merge_device_rgb(None, codes, [1, 2, 4], 0.98, 0.002, tables=inv, max_value=255.0)
+    assert ua == ub
+    np.testing.assert_array_equal(a.xyz, b.xyz)
+    for name in ("unresolved", "too_bright", "too_dark"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.too_bright[:2].all() and a.too_dark[2:4].all()

@@ -247,11 +247,22 @@ _W_SCALE = np.float32(5.0 / math.sqrt(8.0 * math.pi))
 
 
 def _thesis_weight32(Y: np.ndarray) -> np.ndarray:
-    """:func:`.hdr.thesis_weight` in float32 (Y on 0..100; 0 outside [0, 100])."""
-    ramp = np.where(Y <= 30, Y * Y * np.float32(1 / 900), np.float32(1))
-    ramp = np.where(Y > 80, (100 - Y) ** 2 * np.float32(1 / 400), ramp)
-    ramp[(Y < 0) | (Y > 100)] = 0
-    return _W_SCALE * np.exp((Y - 55) ** 2 * np.float32(-1 / 800)) * ramp
+    """:func:`.hdr.thesis_weight` in float32 (Y on 0..100; 0 outside [0, 100]).
+
+    The ramp as one expression: on [0, 100], min(Y²/900, (100−Y)²/400, 1) is Y²/900 up to
+    30, 1 on (30, 80] and (100−Y)²/400 above (each piece is the smallest where it applies).
+    """
+    d = 100 - Y
+    ramp = np.minimum(Y * Y * np.float32(1 / 900), d * d * np.float32(1 / 400))
+    np.minimum(ramp, np.float32(1), out=ramp)
+    ramp[(Y < 0) | (d < 0)] = 0
+    e = Y - 55
+    e *= e
+    e *= np.float32(-1 / 800)
+    np.exp(e, out=e)
+    e *= ramp
+    e *= _W_SCALE
+    return e
 
 
 def thesis_merge(
@@ -261,6 +272,8 @@ def thesis_merge(
     proxy: str = "Y",
     planar_shape: tuple[int, int] | None = None,
     tables: np.ndarray | None = None,
+    code_limits: tuple[int, int] | None = None,
+    stats: dict | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """eq. 5.1-5.2 in float32, block by block: (merged (H, W, 3), Σw (H, W)), NaN unresolved.
 
@@ -271,6 +284,9 @@ def thesis_merge(
     the images are given planar, (3, H·W) float32 (no transposing copy). ``tables``
     (L, 3): ``linear`` holds integer codes (H, W, C) and the linear values are
     ``tables[code, channel]``, looked up block by block (grey codes feed all three).
+    ``code_limits = (k_over, k_dark)`` (with ``tables``, ``valid`` None): the validity rule
+    on the codes, block by block (:func:`code_limits`); ``stats`` then receives
+    ``all_over``, ``all_under`` (H, W) and ``usable`` (per image).
     """
     shape = planar_shape or np.shape(linear[0])[:2]
     n = shape[0] * shape[1]
@@ -281,7 +297,14 @@ def thesis_merge(
         flat = [np.ascontiguousarray(np.asarray(li, np.float32).reshape(n, 3).T) for li in linear]
     else:
         flat = [np.asarray(li, np.float32).reshape(3, n) for li in linear]
-    ok = [np.asarray(v, dtype=bool).reshape(n) for v in valid]
+    fused = code_limits is not None
+    if fused:
+        k_over, k_dark = code_limits
+        all_over = np.ones(n, bool)
+        all_under = np.ones(n, bool)
+        usable = [0] * len(flat)
+    else:
+        ok = [np.asarray(v, dtype=bool).reshape(n) for v in valid]
     inv_t = [np.float32(1.0 / t) for t in times_s]
     out = np.empty((n, 3), np.float32)
     wsum = np.empty(n, np.float32)
@@ -301,12 +324,27 @@ def thesis_merge(
             tot = c0 + c1 + c2
             lum = tot * np.float32(1 / 3) if mean else c1
             w = _thesis_weight32(lum * np.float32(100) if mean else lum)
-            w[~ok[j][sl]] = 0
-            pos = tot != 0
-            wr = np.divide(w, tot, out=np.zeros(m, np.float32), where=pos)
+            if fused:  # any channel ≥ s ⟺ max ≥ k_over; all ≤ d ⟺ max ≤ k_dark
+                mx = cb[:, 0].copy()
+                for c in range(1, cb.shape[1]):
+                    np.maximum(mx, cb[:, c], out=mx)
+                over_b, under_b = mx >= k_over, mx <= k_dark
+                all_over[sl] &= over_b
+                all_under[sl] &= under_b
+                okb = ~(over_b | under_b)
+                usable[j] += int(np.count_nonzero(okb))
+                w *= okb
+            else:
+                w *= ok[j][sl]
+            zero = tot == 0  # then w = 0 too unless Y ≠ 0 with X+Y+Z = 0 (left at 0)
+            tot[zero] = 1
+            w[zero] = 0
+            wr = w / tot
             acc[0] += wr * c0
             acc[1] += wr * c1
-            acc[2] += w * lum * inv_t[j]
+            lum = lum * inv_t[j]
+            lum *= w
+            acc[2] += lum
             ws += w
         res = ws > 0
         safe = np.where(res, ws, np.float32(1))
@@ -320,7 +358,26 @@ def thesis_merge(
         block_out[~res] = np.nan
         out[sl] = block_out
         wsum[sl] = ws
+    if fused and stats is not None:
+        stats["all_over"] = all_over.reshape(shape)
+        stats["all_under"] = all_under.reshape(shape)
+        stats["usable"] = usable
     return out.reshape(shape[0], shape[1], 3), wsum.reshape(shape[0], shape[1])
+
+
+def code_limits(max_value: float, saturation: float, dark: float) -> tuple[int, int]:
+    """(k_over, k_dark): code ≥ k_over ⟺ code/max ≥ saturation, code ≤ k_dark ⟺ ≤ dark.
+
+    code / max (float32, as the device values are computed) increases with the code, so each
+    rule is a threshold; k_over = max + 1 when no code saturates, k_dark = −1 when none is dark.
+    """
+    top = int(max_value)
+    dev = np.arange(top + 1, dtype=np.float32) / np.float32(max_value)
+    sat = dev >= saturation
+    drk = dev <= dark
+    k_over = int(np.argmax(sat)) if sat.any() else top + 1
+    k_dark = int(np.nonzero(drk)[0].max()) if drk.any() else -1
+    return k_over, k_dark
 
 
 def validity_masks(images: Sequence[Image], saturation: float, dark: float) -> tuple:
@@ -335,23 +392,19 @@ def validity_masks(images: Sequence[Image], saturation: float, dark: float) -> t
         if im.codes is None:
             o, u = hdr.validity_mask(im.pixels / np.float32(im.max_value), saturation, dark)
         else:
-            # code / max is increasing in the code: each rule is a threshold on the largest
-            # channel code (any channel ≥ s ⟺ max ≥ s; all channels ≤ d ⟺ max ≤ d)
-            dev = np.arange(int(im.max_value) + 1, dtype=np.float32) / np.float32(im.max_value)
-            k_over = int(np.argmax(dev >= saturation)) if (dev >= saturation).any() else None
-            k_dark = int(np.nonzero(dev <= dark)[0].max()) if (dev <= dark).any() else -1
+            # each rule is a threshold on the largest channel code (:func:`code_limits`)
+            k_over, k_dark = code_limits(im.max_value, saturation, dark)
             mx = im.codes[..., 0].copy()
             for c in range(1, im.codes.shape[2]):
                 np.maximum(mx, im.codes[..., c], out=mx)
-            o = mx >= k_over if k_over is not None else np.zeros(mx.shape, bool)
-            u = mx <= k_dark if k_dark >= 0 else np.zeros(mx.shape, bool)
+            o, u = mx >= k_over, mx <= k_dark
         over.append(o)
         under.append(u)
     return over, under
 
 
 def merge_device_rgb(
-    device: Sequence[np.ndarray],
+    device: Sequence[np.ndarray] | None,
     linear: Sequence[np.ndarray],
     times_s: Sequence[float],
     saturation: float,
@@ -359,15 +412,38 @@ def merge_device_rgb(
     masks: tuple | None = None,
     planar_shape: tuple[int, int] | None = None,
     tables: np.ndarray | None = None,
-) -> hdr.HdrMerge:
+    max_value: float | None = None,
+) -> tuple[hdr.HdrMerge, list[int]]:
     """eq. 5.1-5.2 on linear device RGB: proxy P = mean of the channels, chromaticities r, g.
 
     ``device``: the device values (0..1 of full scale) for the validity rule; ``linear``:
     the linearised values (0..1); ``masks``: (over, under) lists when known already
     (:func:`validity_masks`), then ``device`` is not read; ``planar_shape``: ``linear`` is
-    planar; ``tables``: ``linear`` holds codes (:func:`thesis_merge`). Returns RGB per second
-    (``HdrMerge.xyz`` holds RGB).
+    planar; ``tables``: ``linear`` holds codes (:func:`thesis_merge`), and with
+    ``max_value`` (the full-scale code) the validity rule runs on the codes inside the merge
+    (no ``device``, no ``masks``). Returns (the merge with RGB per second in
+    ``HdrMerge.xyz``, usable samples per image).
     """
+    if tables is not None and max_value is not None and masks is None:
+        stats: dict = {}
+        rgb, wsum = thesis_merge(
+            linear,
+            times_s,
+            None,
+            proxy="mean",
+            tables=tables,
+            code_limits=code_limits(max_value, saturation, dark),
+            stats=stats,
+        )
+        unresolved = ~(wsum > 0)
+        merged = hdr.HdrMerge(
+            rgb,
+            wsum,
+            unresolved,
+            too_bright=unresolved & stats["all_over"],
+            too_dark=unresolved & stats["all_under"],
+        )
+        return merged, stats["usable"]
     if planar_shape is None and tables is None:
         hdr.check_series(linear, times_s, "HDR merge")
     if masks is None:
@@ -378,13 +454,14 @@ def merge_device_rgb(
         linear, times_s, valid, proxy="mean", planar_shape=planar_shape, tables=tables
     )
     unresolved = ~(wsum > 0)
-    return hdr.HdrMerge(
+    merged = hdr.HdrMerge(
         rgb,
         wsum,
         unresolved,
         too_bright=unresolved & np.all(over, axis=0),
         too_dark=unresolved & np.all(under, axis=0),
     )
+    return merged, [int(v.sum()) for v in valid]
 
 
 # --- the API function ------------------------------------------------------------------------
@@ -448,8 +525,12 @@ def hdr_merge(
             "integer codes (8- or 16-bit PNG/TIFF); use --method thesis"
         )
     levels = 0 if first.is_float else int(first.max_value) + 1
-    over, under = validity_masks(series, saturation, dark)
-    valid = [~(o | u) for o, u in zip(over, under, strict=True)]
+    fused = method == "thesis" and to_xyz is None and not first.is_float and response != "recover"
+    if fused:  # the validity rule runs inside the merge, block by block
+        over = under = valid = None
+    else:
+        over, under = validity_masks(series, saturation, dark)
+        valid = [~(o | u) for o, u in zip(over, under, strict=True)]
     recovery = None
     if response == "linear":
         inv = (
@@ -490,14 +571,15 @@ def hdr_merge(
                 tables = inv / scale
                 if channels == 1:
                     tables = np.repeat(tables, 3, axis=1)
-            merged = merge_device_rgb(
+            merged, usable = merge_device_rgb(
                 None,
                 [im.codes for im in series] if inv is not None else linear,
                 times,
                 saturation,
                 dark,
-                (over, under),
+                None if fused else (over, under),
                 tables=None if inv is None else tables,
+                max_value=first.max_value if fused else None,
             )
             space = "linear device RGB per second (1 = " + (
                 "the full-scale value in 1 s)"
@@ -548,7 +630,8 @@ def hdr_merge(
             "too_bright": int(merged_r.too_bright.sum()),
             "too_dark": int(merged_r.too_dark.sum()),
         }
-    usable = [int(v.sum()) for v in valid]
+    if valid is not None:
+        usable = [int(v.sum()) for v in valid]
     summary = {
         "format": "acqlab-hdr-1",
         "out": str(out),
