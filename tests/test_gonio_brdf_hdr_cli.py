@@ -365,7 +365,8 @@ def test_validity_inside_the_merge_equals_the_masks():
     a, ua = merge_device_rgb(None, codes, [1, 2, 4], 0.98, 0.002, masks, tables=inv)
     b, ub = merge_device_rgb(None, codes, [1, 2, 4], 0.98, 0.002, tables=inv, max_value=255.0)
     assert ua == ub
-    np.testing.assert_array_equal(a.xyz, b.xyz)
+    # the fused kernel scales its tables by 100/3 first: float32 rounding, 4e-6 measured
+    np.testing.assert_allclose(a.xyz, b.xyz, rtol=1e-5)
     for name in ("unresolved", "too_bright", "too_dark"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert a.too_bright[:2].all() and a.too_dark[2:4].all()

@@ -309,6 +309,8 @@ def thesis_merge(
     out = np.empty((n, 3), np.float32)
     wsum = np.empty(n, np.float32)
     mean = proxy == "mean"
+    if fused and mean:
+        return _fused_mean_merge(flat, tabs, inv_t, code_limits, shape, stats)
     for s0 in range(0, n, _BLOCK):
         sl = slice(s0, min(n, s0 + _BLOCK))
         m = sl.stop - sl.start
@@ -363,6 +365,90 @@ def thesis_merge(
         stats["all_under"] = all_under.reshape(shape)
         stats["usable"] = usable
     return out.reshape(shape[0], shape[1], 3), wsum.reshape(shape[0], shape[1])
+
+
+def _fused_mean_merge(flat, tabs, inv_t, limits, shape, stats):
+    """:func:`thesis_merge` for codes + tables, proxy "mean", validity on the codes: the
+    ``--colour none`` thesis merge with the fewest passes over each block (tables scaled so
+    that their sum is 100·P; the range check of the weight is not needed: P ∈ [0, 1])."""
+    k_over, k_dark = limits
+    n = shape[0] * shape[1]
+    tabs = [np.clip(t, 0, 1) * np.float32(100 / 3) for t in tabs]
+    out = np.empty((n, 3), np.float32)
+    wsum = np.empty(n, np.float32)
+    all_over = np.empty(n, bool)
+    all_under = np.empty(n, bool)
+    usable = [0] * len(flat)
+    tiny = np.float32(1e-30)
+    grey = flat[0].shape[1] == 1
+    for s0 in range(0, n, _BLOCK):
+        sl = slice(s0, min(n, s0 + _BLOCK))
+        m = sl.stop - sl.start
+        a0 = np.zeros(m, np.float32)
+        a1 = np.zeros(m, np.float32)
+        a2 = np.zeros(m, np.float32)
+        ws = np.zeros(m, np.float32)
+        lo = hi = None
+        for j, li in enumerate(flat):
+            cb = li[sl]
+            if grey:
+                mx = cb[:, 0]
+                t0, t1, t2 = (tabs[c].take(mx) for c in range(3))
+            else:
+                t0, t1, t2 = (tabs[c].take(cb[:, c]) for c in range(3))
+                mx = np.maximum(cb[:, 0], cb[:, 1])
+                np.maximum(mx, cb[:, 2], out=mx)
+            lo = mx.copy() if lo is None else np.minimum(lo, mx, out=lo)
+            hi = mx.copy() if hi is None else np.maximum(hi, mx, out=hi)
+            okb = (mx < k_over) & (mx > k_dark)
+            usable[j] += int(np.count_nonzero(okb))
+            y = t0 + t1
+            y += t2  # 100·P
+            w = _thesis_weight32_in_range(y)
+            w *= okb
+            wr = w / np.maximum(y, tiny)
+            t0 *= wr
+            a0 += t0
+            t1 *= wr
+            a1 += t1
+            w_t = w * inv_t[j]
+            w_t *= y
+            a2 += w_t
+            ws += w
+        res = ws > 0
+        safe = np.where(res, ws, np.float32(1))
+        r, g = a0 / safe, a1 / safe
+        tot = a2 / safe
+        tot *= np.float32(3 / 100)  # S = 3P, P = (100·P)/100
+        block_out = np.stack([r * tot, g * tot, (1 - r - g) * tot], axis=1)
+        block_out[~res] = np.nan
+        out[sl] = block_out
+        wsum[sl] = ws
+        all_over[sl] = lo >= k_over
+        all_under[sl] = hi <= k_dark
+    if stats is not None:
+        stats["all_over"] = all_over.reshape(shape)
+        stats["all_under"] = all_under.reshape(shape)
+        stats["usable"] = usable
+    return out.reshape(shape[0], shape[1], 3), wsum.reshape(shape[0], shape[1])
+
+
+def _thesis_weight32_in_range(Y: np.ndarray) -> np.ndarray:
+    """:func:`_thesis_weight32` for Y known to lie in [0, 100]."""
+    d = 100 - Y
+    d *= d
+    d *= np.float32(1 / 400)
+    ramp = Y * Y
+    ramp *= np.float32(1 / 900)
+    np.minimum(ramp, d, out=ramp)
+    np.minimum(ramp, np.float32(1), out=ramp)
+    e = Y - 55
+    e *= e
+    e *= np.float32(-1 / 800)
+    np.exp(e, out=e)
+    e *= ramp
+    e *= _W_SCALE
+    return e
 
 
 def code_limits(max_value: float, saturation: float, dark: float) -> tuple[int, int]:
