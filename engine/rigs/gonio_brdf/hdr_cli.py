@@ -596,6 +596,12 @@ def hdr_merge(
         )
     if response is None:
         response = "recover" if method == "robertson" else "linear"
+
+    def report(fraction: float, message: str) -> None:
+        if progress is not None:
+            progress.update(fraction, message)
+
+    report(0.0, f"reading {len(images)} images")
     series = read_series(images)
     first = series[0]
     h, w, channels = first.shape
@@ -626,6 +632,7 @@ def hdr_merge(
         )
         response_note = "linear (code / max code)"
     elif response == "recover":
+        report(0.3, "recovering the camera response (Robertson et al. 2003)")
         recovery = robertson.recover_response(
             [im.codes for im in series], times, levels=levels, valid=valid
         )
@@ -640,6 +647,7 @@ def hdr_merge(
     if save_response is not None and inv is not None:
         write_response_table(save_response, inv, response_note)
 
+    report(0.6, f"merging ({method})")
     if method == "thesis":
         if inv is None:  # float files: linear already, as stored
             linear = [im.pixels for im in series]
@@ -745,6 +753,7 @@ def hdr_merge(
         }
     if save_response is not None:
         summary["response_file"] = str(save_response)
+    report(0.9, f"writing {out.name}")
     write_exr(
         out,
         np.asarray(data, dtype=np.float32),
