@@ -19,7 +19,8 @@ written as R = G = B (a colour conversion needs RGB).
 - ``--method thesis``: §5.3 — the validity rule on device values (a sample is dropped if any
   channel ≥ ``--saturation`` × max code or all channels ≤ ``--dark`` × max code), the
   conversion to XYZ (Y 0..100), eq. 5.2 (:func:`.hdr.merge_device_images`). The thesis
-  weight needs values on 0..100: a table response is divided by its value at the top code.
+  weight needs values on 0..100: a table response is divided by its largest value at the
+  top code (one scale for all channels).
   ``--method robertson``: per channel x = Σ w t I / Σ w t² (:mod:`.robertson`) on the codes,
   with the same validity rule (a dropped sample counts in no channel); the colour conversion
   is applied to the merged linear RGB.
@@ -239,50 +240,314 @@ def _colour_converter(colour: str, channels: int):
     return to_xyz_icc, f"ICC profile {p.name} (D50 PCS)"
 
 
-# --- the thesis merge on device RGB (colour none) ---------------------------------------------
+# --- the thesis merge, fast: float32, block by block ----------------------------------------
+
+_BLOCK = 65536  # pixels per block: the temporaries stay in the CPU cache
+_W_SCALE = np.float32(5.0 / math.sqrt(8.0 * math.pi))
+
+
+def _thesis_weight32(Y: np.ndarray) -> np.ndarray:
+    """:func:`.hdr.thesis_weight` in float32 (Y on 0..100; 0 outside [0, 100]).
+
+    The ramp as one expression: on [0, 100], min(Y²/900, (100−Y)²/400, 1) is Y²/900 up to
+    30, 1 on (30, 80] and (100−Y)²/400 above (each piece is the smallest where it applies).
+    """
+    d = 100 - Y
+    ramp = np.minimum(Y * Y * np.float32(1 / 900), d * d * np.float32(1 / 400))
+    np.minimum(ramp, np.float32(1), out=ramp)
+    ramp[(Y < 0) | (d < 0)] = 0
+    e = Y - 55
+    e *= e
+    e *= np.float32(-1 / 800)
+    np.exp(e, out=e)
+    e *= ramp
+    e *= _W_SCALE
+    return e
+
+
+def thesis_merge(
+    linear: Sequence[np.ndarray],
+    times_s: Sequence[float],
+    valid: Sequence[np.ndarray],
+    proxy: str = "Y",
+    planar_shape: tuple[int, int] | None = None,
+    tables: np.ndarray | None = None,
+    code_limits: tuple[int, int] | None = None,
+    stats: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """eq. 5.1-5.2 in float32, block by block: (merged (H, W, 3), Σw (H, W)), NaN unresolved.
+
+    ``proxy = "Y"``: ``linear`` holds XYZ (Y on 0..100): chromaticities x = X/S, y = Y/S
+    (S = X+Y+Z) and Y — :func:`.hdr.merge_xyz` exactly, 10× faster on 1.5 MP. ``"mean"``:
+    ``linear`` holds device RGB (0..1 of full scale): r = R/S, g = G/S and the proxy
+    P = S/3 (×100 for the weight), the ``--colour none`` merge. ``planar_shape = (H, W)``:
+    the images are given planar, (3, H·W) float32 (no transposing copy). ``tables``
+    (L, 3): ``linear`` holds integer codes (H, W, C) and the linear values are
+    ``tables[code, channel]``, looked up block by block (grey codes feed all three).
+    ``code_limits = (k_over, k_dark)`` (with ``tables``, ``valid`` None): the validity rule
+    on the codes, block by block (:func:`code_limits`); ``stats`` then receives
+    ``all_over``, ``all_under`` (H, W) and ``usable`` (per image).
+    """
+    shape = planar_shape or np.shape(linear[0])[:2]
+    n = shape[0] * shape[1]
+    if tables is not None:  # codes (n, C) and float32 tables: looked up per block
+        flat = [np.asarray(li).reshape(n, -1) for li in linear]
+        tabs = [np.ascontiguousarray(tables[:, c], dtype=np.float32) for c in range(3)]
+    elif planar_shape is None:  # planar (3, n) copies: a block's channels are contiguous rows
+        flat = [np.ascontiguousarray(np.asarray(li, np.float32).reshape(n, 3).T) for li in linear]
+    else:
+        flat = [np.asarray(li, np.float32).reshape(3, n) for li in linear]
+    fused = code_limits is not None
+    if fused:
+        k_over, k_dark = code_limits
+        all_over = np.ones(n, bool)
+        all_under = np.ones(n, bool)
+        usable = [0] * len(flat)
+    else:
+        ok = [np.asarray(v, dtype=bool).reshape(n) for v in valid]
+    inv_t = [np.float32(1.0 / t) for t in times_s]
+    out = np.empty((n, 3), np.float32)
+    wsum = np.empty(n, np.float32)
+    mean = proxy == "mean"
+    if fused and mean:
+        return _fused_mean_merge(flat, tabs, inv_t, code_limits, shape, stats)
+    for s0 in range(0, n, _BLOCK):
+        sl = slice(s0, min(n, s0 + _BLOCK))
+        m = sl.stop - sl.start
+        acc = np.zeros((3, m), np.float32)
+        ws = np.zeros(m, np.float32)
+        for j, li in enumerate(flat):
+            if tables is None:
+                c0, c1, c2 = li[0, sl], li[1, sl], li[2, sl]
+            else:
+                cb = li[sl]
+                k = [0, 1, 2] if cb.shape[1] == 3 else [0, 0, 0]
+                c0, c1, c2 = (tabs[c].take(cb[:, k[c]]) for c in range(3))
+            tot = c0 + c1 + c2
+            lum = tot * np.float32(1 / 3) if mean else c1
+            w = _thesis_weight32(lum * np.float32(100) if mean else lum)
+            if fused:  # any channel ≥ s ⟺ max ≥ k_over; all ≤ d ⟺ max ≤ k_dark
+                mx = cb[:, 0].copy()
+                for c in range(1, cb.shape[1]):
+                    np.maximum(mx, cb[:, c], out=mx)
+                over_b, under_b = mx >= k_over, mx <= k_dark
+                all_over[sl] &= over_b
+                all_under[sl] &= under_b
+                okb = ~(over_b | under_b)
+                usable[j] += int(np.count_nonzero(okb))
+                w *= okb
+            else:
+                w *= ok[j][sl]
+            zero = tot == 0  # then w = 0 too unless Y ≠ 0 with X+Y+Z = 0 (left at 0)
+            tot[zero] = 1
+            w[zero] = 0
+            wr = w / tot
+            acc[0] += wr * c0
+            acc[1] += wr * c1
+            lum = lum * inv_t[j]
+            lum *= w
+            acc[2] += lum
+            ws += w
+        res = ws > 0
+        safe = np.where(res, ws, np.float32(1))
+        a, b, lum = acc[0] / safe, acc[1] / safe, acc[2] / safe
+        if mean:  # r, g, P → R, G, B with S = 3P
+            tot = 3 * lum
+            block_out = np.stack([a * tot, b * tot, (1 - a - b) * tot], axis=1)
+        else:  # x, y, Y → X, Y, Z (the inverse of eq. 5.1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                block_out = np.stack([a * lum / b, lum, (1 - a - b) * lum / b], axis=1)
+        block_out[~res] = np.nan
+        out[sl] = block_out
+        wsum[sl] = ws
+    if fused and stats is not None:
+        stats["all_over"] = all_over.reshape(shape)
+        stats["all_under"] = all_under.reshape(shape)
+        stats["usable"] = usable
+    return out.reshape(shape[0], shape[1], 3), wsum.reshape(shape[0], shape[1])
+
+
+def _fused_mean_merge(flat, tabs, inv_t, limits, shape, stats):
+    """:func:`thesis_merge` for codes + tables, proxy "mean", validity on the codes: the
+    ``--colour none`` thesis merge with the fewest passes over each block (tables scaled so
+    that their sum is 100·P; the range check of the weight is not needed: P ∈ [0, 1])."""
+    k_over, k_dark = limits
+    n = shape[0] * shape[1]
+    tabs = [np.clip(t, 0, 1) * np.float32(100 / 3) for t in tabs]
+    out = np.empty((n, 3), np.float32)
+    wsum = np.empty(n, np.float32)
+    all_over = np.empty(n, bool)
+    all_under = np.empty(n, bool)
+    usable = [0] * len(flat)
+    tiny = np.float32(1e-30)
+    grey = flat[0].shape[1] == 1
+    for s0 in range(0, n, _BLOCK):
+        sl = slice(s0, min(n, s0 + _BLOCK))
+        m = sl.stop - sl.start
+        a0 = np.zeros(m, np.float32)
+        a1 = np.zeros(m, np.float32)
+        a2 = np.zeros(m, np.float32)
+        ws = np.zeros(m, np.float32)
+        lo = hi = None
+        for j, li in enumerate(flat):
+            cb = li[sl]
+            if grey:
+                mx = cb[:, 0]
+                t0, t1, t2 = (tabs[c].take(mx) for c in range(3))
+            else:
+                t0, t1, t2 = (tabs[c].take(cb[:, c]) for c in range(3))
+                mx = np.maximum(cb[:, 0], cb[:, 1])
+                np.maximum(mx, cb[:, 2], out=mx)
+            lo = mx.copy() if lo is None else np.minimum(lo, mx, out=lo)
+            hi = mx.copy() if hi is None else np.maximum(hi, mx, out=hi)
+            okb = (mx < k_over) & (mx > k_dark)
+            usable[j] += int(np.count_nonzero(okb))
+            y = t0 + t1
+            y += t2  # 100·P
+            w = _thesis_weight32_in_range(y)
+            w *= okb
+            wr = w / np.maximum(y, tiny)
+            t0 *= wr
+            a0 += t0
+            t1 *= wr
+            a1 += t1
+            w_t = w * inv_t[j]
+            w_t *= y
+            a2 += w_t
+            ws += w
+        res = ws > 0
+        safe = np.where(res, ws, np.float32(1))
+        r, g = a0 / safe, a1 / safe
+        tot = a2 / safe
+        tot *= np.float32(3 / 100)  # S = 3P, P = (100·P)/100
+        block_out = np.stack([r * tot, g * tot, (1 - r - g) * tot], axis=1)
+        block_out[~res] = np.nan
+        out[sl] = block_out
+        wsum[sl] = ws
+        all_over[sl] = lo >= k_over
+        all_under[sl] = hi <= k_dark
+    if stats is not None:
+        stats["all_over"] = all_over.reshape(shape)
+        stats["all_under"] = all_under.reshape(shape)
+        stats["usable"] = usable
+    return out.reshape(shape[0], shape[1], 3), wsum.reshape(shape[0], shape[1])
+
+
+def _thesis_weight32_in_range(Y: np.ndarray) -> np.ndarray:
+    """:func:`_thesis_weight32` for Y known to lie in [0, 100]."""
+    d = 100 - Y
+    d *= d
+    d *= np.float32(1 / 400)
+    ramp = Y * Y
+    ramp *= np.float32(1 / 900)
+    np.minimum(ramp, d, out=ramp)
+    np.minimum(ramp, np.float32(1), out=ramp)
+    e = Y - 55
+    e *= e
+    e *= np.float32(-1 / 800)
+    np.exp(e, out=e)
+    e *= ramp
+    e *= _W_SCALE
+    return e
+
+
+def code_limits(max_value: float, saturation: float, dark: float) -> tuple[int, int]:
+    """(k_over, k_dark): code ≥ k_over ⟺ code/max ≥ saturation, code ≤ k_dark ⟺ ≤ dark.
+
+    code / max (float32, as the device values are computed) increases with the code, so each
+    rule is a threshold; k_over = max + 1 when no code saturates, k_dark = −1 when none is dark.
+    """
+    top = int(max_value)
+    dev = np.arange(top + 1, dtype=np.float32) / np.float32(max_value)
+    sat = dev >= saturation
+    drk = dev <= dark
+    k_over = int(np.argmax(sat)) if sat.any() else top + 1
+    k_dark = int(np.nonzero(drk)[0].max()) if drk.any() else -1
+    return k_over, k_dark
+
+
+def validity_masks(images: Sequence[Image], saturation: float, dark: float) -> tuple:
+    """(over, under) per image: :func:`.hdr.validity_mask` of the device values code / max.
+
+    For integer files through a table over the codes (exactly the same decision as on the
+    float32 device values, without converting every image to float64 and reducing along
+    the short channel axis: 0.46 s → 0.05 s for 7 × 1.5 MP here).
+    """
+    over, under = [], []
+    for im in images:
+        if im.codes is None:
+            o, u = hdr.validity_mask(im.pixels / np.float32(im.max_value), saturation, dark)
+        else:
+            # each rule is a threshold on the largest channel code (:func:`code_limits`)
+            k_over, k_dark = code_limits(im.max_value, saturation, dark)
+            mx = im.codes[..., 0].copy()
+            for c in range(1, im.codes.shape[2]):
+                np.maximum(mx, im.codes[..., c], out=mx)
+            o, u = mx >= k_over, mx <= k_dark
+        over.append(o)
+        under.append(u)
+    return over, under
 
 
 def merge_device_rgb(
-    device: Sequence[np.ndarray],
+    device: Sequence[np.ndarray] | None,
     linear: Sequence[np.ndarray],
     times_s: Sequence[float],
     saturation: float,
     dark: float,
-) -> hdr.HdrMerge:
+    masks: tuple | None = None,
+    planar_shape: tuple[int, int] | None = None,
+    tables: np.ndarray | None = None,
+    max_value: float | None = None,
+) -> tuple[hdr.HdrMerge, list[int]]:
     """eq. 5.1-5.2 on linear device RGB: proxy P = mean of the channels, chromaticities r, g.
 
     ``device``: the device values (0..1 of full scale) for the validity rule; ``linear``:
-    the linearised values (0..1). Returns RGB per second (``HdrMerge.xyz`` holds RGB).
+    the linearised values (0..1); ``masks``: (over, under) lists when known already
+    (:func:`validity_masks`), then ``device`` is not read; ``planar_shape``: ``linear`` is
+    planar; ``tables``: ``linear`` holds codes (:func:`thesis_merge`), and with
+    ``max_value`` (the full-scale code) the validity rule runs on the codes inside the merge
+    (no ``device``, no ``masks``). Returns (the merge with RGB per second in
+    ``HdrMerge.xyz``, usable samples per image).
     """
-    hdr.check_series(device, times_s, "HDR merge")
-    over, under = zip(*(hdr.validity_mask(d, saturation, dark) for d in device), strict=True)
-    t = np.asarray(times_s, dtype=float)
-    shape = np.shape(linear[0])[:2]
-    wsum = np.zeros(shape)
-    acc = np.zeros((*shape, 3))  # Σ w r, Σ w g, Σ w P/T
-    for j, lin in enumerate(linear):
-        lin = np.asarray(lin, dtype=float)
-        s = lin.sum(axis=-1)
-        p = s / 3.0
-        w = hdr.thesis_weight(100.0 * p, ~(over[j] | under[j]))
-        safe = np.where(s > 0, s, 1.0)
-        acc[..., 0] += w * np.where(s > 0, lin[..., 0] / safe, 0.0)
-        acc[..., 1] += w * np.where(s > 0, lin[..., 1] / safe, 0.0)
-        acc[..., 2] += w * p / t[j]
-        wsum += w
+    if tables is not None and max_value is not None and masks is None:
+        stats: dict = {}
+        rgb, wsum = thesis_merge(
+            linear,
+            times_s,
+            None,
+            proxy="mean",
+            tables=tables,
+            code_limits=code_limits(max_value, saturation, dark),
+            stats=stats,
+        )
+        unresolved = ~(wsum > 0)
+        merged = hdr.HdrMerge(
+            rgb,
+            wsum,
+            unresolved,
+            too_bright=unresolved & stats["all_over"],
+            too_dark=unresolved & stats["all_under"],
+        )
+        return merged, stats["usable"]
+    if planar_shape is None and tables is None:
+        hdr.check_series(linear, times_s, "HDR merge")
+    if masks is None:
+        masks = zip(*(hdr.validity_mask(d, saturation, dark) for d in device), strict=True)
+    over, under = masks
+    valid = [~(o | u) for o, u in zip(over, under, strict=True)]
+    rgb, wsum = thesis_merge(
+        linear, times_s, valid, proxy="mean", planar_shape=planar_shape, tables=tables
+    )
     unresolved = ~(wsum > 0)
-    safe = np.where(unresolved, 1.0, wsum)
-    r, g, p = acc[..., 0] / safe, acc[..., 1] / safe, acc[..., 2] / safe
-    s = 3.0 * p
-    rgb = np.stack([r * s, g * s, (1.0 - r - g) * s], axis=-1)
-    rgb[unresolved] = np.nan
-    return hdr.HdrMerge(
+    merged = hdr.HdrMerge(
         rgb,
         wsum,
         unresolved,
         too_bright=unresolved & np.all(over, axis=0),
         too_dark=unresolved & np.all(under, axis=0),
     )
+    return merged, [int(v.sum()) for v in valid]
 
 
 # --- the API function ------------------------------------------------------------------------
@@ -331,6 +596,12 @@ def hdr_merge(
         )
     if response is None:
         response = "recover" if method == "robertson" else "linear"
+
+    def report(fraction: float, message: str) -> None:
+        if progress is not None:
+            progress.update(fraction, message)
+
+    report(0.0, f"reading {len(images)} images")
     series = read_series(images)
     first = series[0]
     h, w, channels = first.shape
@@ -346,10 +617,12 @@ def hdr_merge(
             "integer codes (8- or 16-bit PNG/TIFF); use --method thesis"
         )
     levels = 0 if first.is_float else int(first.max_value) + 1
-    device = [im.pixels / np.float32(im.max_value) for im in series]  # 0..1 of full scale
-    valid = None
-    if not first.is_float:
-        valid = [~(o | u) for o, u in (hdr.validity_mask(d, saturation, dark) for d in device)]
+    fused = method == "thesis" and to_xyz is None and not first.is_float and response != "recover"
+    if fused:  # the validity rule runs inside the merge, block by block
+        over = under = valid = None
+    else:
+        over, under = validity_masks(series, saturation, dark)
+        valid = [~(o | u) for o, u in zip(over, under, strict=True)]
     recovery = None
     if response == "linear":
         inv = (
@@ -359,6 +632,7 @@ def hdr_merge(
         )
         response_note = "linear (code / max code)"
     elif response == "recover":
+        report(0.3, "recovering the camera response (Robertson et al. 2003)")
         recovery = robertson.recover_response(
             [im.codes for im in series], times, levels=levels, valid=valid
         )
@@ -373,32 +647,51 @@ def hdr_merge(
     if save_response is not None and inv is not None:
         write_response_table(save_response, inv, response_note)
 
+    report(0.6, f"merging ({method})")
     if method == "thesis":
-        if inv is None:
-            linear = device
+        if inv is None:  # float files: linear already, as stored
+            linear = [im.pixels for im in series]
         else:
-            scale = inv[-1]  # the thesis weight wants 0..100: the top code's value → 1
-            linear = [_apply_inverse(inv / scale, im.codes) for im in series]
+            # the thesis weight wants 0..100: one scale for all channels (the table's
+            # channel gains are kept), the largest value at the top code → 1
+            scale = float(inv[-1].max())
+            if to_xyz is not None:
+                linear = [_apply_inverse(inv / scale, im.codes) for im in series]
         if to_xyz is None:
-            if channels == 1:
-                device = [np.repeat(d, 3, axis=2) for d in device]
-                linear = [np.repeat(np.asarray(li), 3, axis=2) for li in linear]
-            merged = merge_device_rgb(device, linear, times, saturation, dark)
-            space = "linear device RGB per second (1 = the full-scale value in 1 s)"
-        else:
-            # hdr.merge_device_images with the linearisation between validity and to_xyz
-            over, under = zip(
-                *(hdr.validity_mask(d, saturation, dark) for d in device), strict=True
+            if inv is None:
+                if channels == 1:
+                    linear = [np.repeat(np.asarray(li), 3, axis=2) for li in linear]
+            else:  # codes and the table: linearised block by block inside the merge
+                tables = inv / scale
+                if channels == 1:
+                    tables = np.repeat(tables, 3, axis=1)
+            merged, usable = merge_device_rgb(
+                None,
+                [im.codes for im in series] if inv is not None else linear,
+                times,
+                saturation,
+                dark,
+                None if fused else (over, under),
+                tables=None if inv is None else tables,
+                max_value=first.max_value if fused else None,
             )
+            space = "linear device RGB per second (1 = " + (
+                "the full-scale value in 1 s)"
+                if inv is None or response == "linear"
+                else "the response's largest value at the top code, in 1 s)"
+            )
+        else:
+            # hdr.merge_device_images with the linearisation between validity and to_xyz,
+            # eq. 5.2 by thesis_merge (float32, blockwise; equal to hdr.merge_xyz to 1e-5)
             xyz = [np.asarray(to_xyz(np.asarray(li, dtype=float)), dtype=float) for li in linear]
-            ok = [~(o | u) for o, u in zip(over, under, strict=True)]
-            m = hdr.merge_xyz(xyz, times, ok)
+            merged_xyz, wsum = thesis_merge(xyz, times, valid, proxy="Y")
+            unresolved = ~(wsum > 0)
             merged = hdr.HdrMerge(
-                m.xyz,
-                m.weight_sum,
-                m.unresolved,
-                too_bright=m.unresolved & np.all(over, axis=0),
-                too_dark=m.unresolved & np.all(under, axis=0),
+                merged_xyz,
+                wsum,
+                unresolved,
+                too_bright=unresolved & np.all(over, axis=0),
+                too_dark=unresolved & np.all(under, axis=0),
             )
             space = "CIE XYZ (D50 PCS), Y on the 0..100 scale per second"
         data = merged.xyz
@@ -431,7 +724,8 @@ def hdr_merge(
             "too_bright": int(merged_r.too_bright.sum()),
             "too_dark": int(merged_r.too_dark.sum()),
         }
-    usable = [int(v.sum()) for v in valid] if valid is not None else [h * w] * len(series)
+    if valid is not None:
+        usable = [int(v.sum()) for v in valid]
     summary = {
         "format": "acqlab-hdr-1",
         "out": str(out),
@@ -459,6 +753,7 @@ def hdr_merge(
         }
     if save_response is not None:
         summary["response_file"] = str(save_response)
+    report(0.9, f"writing {out.name}")
     write_exr(
         out,
         np.asarray(data, dtype=np.float32),
@@ -470,10 +765,16 @@ def hdr_merge(
 
 
 def _apply_inverse(inv: np.ndarray, codes: np.ndarray) -> np.ndarray:
-    """inv[code, channel] for codes (H, W, C)."""
-    out = np.empty(codes.shape, dtype=np.float64)
-    for c in range(codes.shape[2]):
-        out[..., c] = inv[:, c][codes[..., c]]
+    """inv[code, channel] for codes (H, W, C), float32 (H, W, C)."""
+    return np.moveaxis(_apply_inverse_planar(inv, codes), 0, -1).reshape(codes.shape)
+
+
+def _apply_inverse_planar(inv: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """inv[code, channel] for codes (H, W, C), float32 planar (C, H·W)."""
+    h, w, nc = codes.shape
+    out = np.empty((nc, h * w), dtype=np.float32)
+    for c in range(nc):
+        np.take(inv[:, c].astype(np.float32), codes[..., c].reshape(-1), out=out[c])
     return out
 
 
