@@ -80,16 +80,31 @@ class ColourPath:
         return colour_chart.delta_e2000(self.to_xyz(self.chart_rates), self.chart_xyz, white)
 
 
-def robertson_response(dn_images: list[np.ndarray], times: list[float], calib: dict):
-    """The inverse response recovered from the chart's exposure series (Robertson et al.
-    2003): the lab's alternative to a calibrated response. Its per-channel scale is
-    arbitrary (1 at the middle code); the chart characterisation absorbs it."""
+def robertson_response(series: list[list[np.ndarray]], times: list[float], calib: dict):
+    """The inverse response recovered by Robertson et al. (2003) from exposure series (the
+    chart's and the views': the lab's alternative to a calibrated response).
+
+    The iteration runs on 8-bit codes (the top 8 bits of the camera's): with 2^12 levels
+    and a chart's few thousand pixels most codes would see no sample and the recovered curve
+    would be noise. The series' pixels are pooled per exposure; the 256-level inverse
+    response is interpolated back to every code. Its per-channel scale is arbitrary (1 at the
+    middle code); the chart characterisation absorbs it.
+    """
     from . import robertson
 
     cam = camera_model(calib)
-    codes = [np.asarray(d).astype(np.uint16) for d in dn_images]
-    rec = robertson.recover_response(codes, times, levels=cam.dn_max + 1, sample_pixels=200_000)
-    return rec.inverse_response
+    shift = max(int(cam.bit_depth) - 8, 0)
+    pooled = []
+    for j in range(len(times)):
+        parts = [np.asarray(s[j]).astype(np.int64).reshape(-1, 3) >> shift for s in series]
+        pooled.append(np.concatenate(parts)[None].astype(np.uint16))
+    rec = robertson.recover_response(pooled, times, levels=256, sample_pixels=300_000)
+    codes = np.arange(cam.dn_max + 1) / float(1 << shift)
+    centres = np.arange(256) + 0.5 - 0.5 / float(1 << shift) if shift else np.arange(256)
+    inv = np.stack(
+        [np.interp(codes, centres, rec.inverse_response[:, c]) for c in range(3)], axis=1
+    )
+    return inv
 
 
 def robertson_rates(dn_images, times, inverse_response) -> tuple[np.ndarray, np.ndarray]:

@@ -26,7 +26,9 @@ def _colour_paths(capture, calib: dict, rig: dict, model_dir: Path) -> dict[str,
     dn = read_frame_images(capture, "chart")
     inv = None
     if rig["fit"]["hdr_method"] == "robertson":
-        inv = cp.robertson_response(dn, times, calib)
+        views = [v["id"] for v in calib["views"] if not v["holdout"]]
+        series = [dn] + [read_frame_images(capture, v) for v in views]
+        inv = cp.robertson_response(series, times, calib)
     rates = cp.chart_rates(dn, times, calib, inv)
     names = calib["chart"]["patch_names"]
     xyz = cp.reference_xyz(calib)
