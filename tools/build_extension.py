@@ -79,6 +79,16 @@ REQUIREMENTS: list[tuple[str, str]] = [
     ("tblib", "3.2.2"),
     ("tornado", "6.6.2"),
     ("zict", "3.0.0"),
+    # The gonio-BRDF rig (docs/gonio-brdf.md): colour-science (ColorChecker and camera
+    # spectra, characterisation, ΔE) with scipy and its imports, xatlas (the texture atlas),
+    # tifffile and pypng (the capture's 16-bit frames, `python -m engine hdr`).
+    ("colour-science", "0.4.6"),
+    ("scipy", "1.17.0"),
+    ("imageio", "2.38.2"),
+    ("typing_extensions", "4.16.0"),
+    ("xatlas", "0.0.11"),
+    ("tifffile", "2026.3.3"),
+    ("pypng", "0.20220715.0"),
 ]
 PYTHON_VERSION = "3.11"
 
