@@ -246,7 +246,7 @@ def read_frame_images(capture, frame_id: str) -> list[np.ndarray]:
 
 
 def fit(capture, model_dir, progress, rig: dict | None = None) -> dict:
-    from .fit import fit_capture
+    from .fitting import fit_capture
 
     return fit_capture(capture, Path(model_dir), progress, rig or capture.rig)
 

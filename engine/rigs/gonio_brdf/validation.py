@@ -289,7 +289,7 @@ def _write_exr(path: Path, rgb: np.ndarray) -> None:
 
 def validate_model(capture, model_dir: Path, progress) -> dict:
     from . import model_io, objects
-    from .fit import load_colour
+    from .fitting import load_colour
     from .stages import chart_only
 
     rig = capture.rig
