@@ -465,3 +465,78 @@ def test_slanted_repeatability_spread_is_small(tmp_root):
     scanners = _series(_run_scene(ROOT / "scenes" / "slanted_edge_scanners.toml", tmp_root))
     gap = abs(scanners[0]["mtf50_cyc_per_mm"] - scanners[1]["mtf50_cyc_per_mm"])
     assert rep["mtf50_std_cyc_per_mm"] < 0.5 * gap
+
+
+# -- gonio BRDF (thesis ch. 5) -----------------------------------------------------------------
+
+_BRDF_OBJECT_SCENES = ("brdf_bird", "brdf_carafe", "brdf_bust", "brdf_known_answer")
+
+
+def _brdf(stem: str, tmp_root) -> dict:
+    return _run_scene(ROOT / "scenes" / f"{stem}.toml", tmp_root)["validation"]
+
+
+def test_brdf_known_answer_recovers_the_lafortune_models(tmp_root):
+    v = _brdf("brdf_known_answer", tmp_root)
+    # The issue's goal is 5 % at demo size (measured there: 3.6 % and 3.3 %); at test size
+    # (11 views, 96 px) the seeds gave 3.3-4.4 %: 6 % leaves room for seeds, not for a
+    # fit that loses a lobe (then the error is > 30 %).
+    for name, err in v["brdf_rel_rms"].items():
+        assert err < 0.06, f"{name}: brdf_rel_rms {err:.3f}"
+    # colour: the 45/0 reading within 2.5 ΔE2000 on average (measured 1.2-1.5 here; the
+    # characterisation alone costs 0.5-0.8 on these colours)
+    assert v["delta_e2000_vs_spectro"]["mean"] < 2.5
+
+
+@pytest.mark.parametrize("stem", _BRDF_OBJECT_SCENES)
+def test_brdf_colour_management_beats_camera_rgb_as_srgb(stem, tmp_root):
+    """Thesis fig. 5.1 vs 5.3: the same data fitted with and without colour management."""
+    v = _brdf(stem, tmp_root)
+    cal, unc = (
+        v["calibrated_delta_e2000_vs_photo_mean"],
+        v["uncalibrated_delta_e2000_vs_photo_mean"],
+    )
+    # measured at test size: calibrated 2.9-5.7, uncalibrated 7-14 ΔE2000
+    assert cal < 0.75 * unc, (cal, unc)
+    assert (
+        v["calibrated_delta_e2000_vs_spectro"]["mean"]
+        < v["uncalibrated_delta_e2000_vs_spectro"]["mean"]
+    )
+
+
+@pytest.mark.parametrize("stem", _BRDF_OBJECT_SCENES)
+def test_brdf_absolute_scale_comes_from_the_chart(stem, tmp_root):
+    """The light's intensity is never given to the fit: the chart carries the scale, so the
+    thesis' per-object luminance factor should be close to 1 (it is not fitted in)."""
+    v = _brdf(stem, tmp_root)
+    assert 0.85 < v["luminance_scale_factor"] < 1.2, v["luminance_scale_factor"]
+
+
+def test_brdf_uncalibrated_scene_reports_its_own_fit_as_primary(tmp_root):
+    v = _brdf("brdf_uncalibrated", tmp_root)
+    assert v["colour_primary"] == "uncalibrated"
+    assert v["delta_e2000_vs_photo_mean"] == v["uncalibrated_delta_e2000_vs_photo_mean"]
+    assert v["delta_e2000_vs_photo_mean"] > v["calibrated_delta_e2000_vs_photo_mean"]
+
+
+def test_brdf_chart_orderings(tmp_root):
+    v = _brdf("brdf_chart", tmp_root)
+    train = v["chart_delta_e2000_mean"]
+    loo = v["chart_leave_one_out_delta_e2000_mean"]
+    # more terms fit the 24 training patches better (Cheung 3x3 > root-polynomial 2 > 3) ...
+    assert train["finlayson2015_rp3"] < train["finlayson2015_rp2"] < train["cheung2004_3x3"]
+    # ... and a held-out patch is always worse than the training figure
+    for key in ("cheung2004_3x3", "finlayson2015_rp2", "finlayson2015_rp3"):
+        assert loo[key] > train[key]
+    # the ArgyllCMS profile (the thesis path) is as good as a 3x3 (measured 0.76 vs 0.94)
+    assert train["icc"] < 1.5
+    # camera RGB as sRGB (white-balanced) is several times worse than any characterisation
+    assert train["uncalibrated"] > 3 * max(train[k] for k in train if k != "uncalibrated")
+    # -ua keeps the absolute scale: the white patch's Y comes back as its reference 0.913
+    assert abs(v["chart_white_Y"]["icc"] - 0.913) < 0.01
+
+
+def test_brdf_bust_weights_follow_the_patina(tmp_root):
+    v = _brdf("brdf_bust", tmp_root)
+    # a map unrelated to the patina would correlate ~0; measured 0.7-0.8 at test size
+    assert v["blend_weight_correlation"]["bronze"] > 0.5

@@ -99,7 +99,9 @@ PLATFORM_TAGS: dict[str, list[str]] = {
     "linux-x64": [f"manylinux_2_{minor}_x86_64" for minor in range(28, 16, -1)]
     + ["manylinux2014_x86_64", "manylinux2010_x86_64", "manylinux1_x86_64", "linux_x86_64"],
     "windows-x64": ["win_amd64"],
-    "macos-arm64": ["macosx_11_0_arm64"],
+    # scipy (the gonio-BRDF rig) publishes arm64 wheels for macOS 12 and later only, so on
+    # Apple silicon the extension needs macOS 12 (Blender 4.2 itself runs from 11.2).
+    "macos-arm64": ["macosx_12_0_arm64"],
     "macos-x64": ["macosx_11_0_x86_64"],
 }
 

@@ -71,6 +71,13 @@ FIGURE_SPECS = (
         cap_rel=0.2,
     ),
     FigureSpec(
+        "blend_weight_correlation",
+        "1",
+        "correlation of a region's fitted weight texture with its true spatial mix",
+        floor_abs=0.02,
+        cap_abs=0.1,  # a tenth of the scale from a random map (0) to the truth (1)
+    ),
+    FigureSpec(
         "luminance_scale_factor",
         "1",
         "the thesis' per-object luminance scale (≈ 1: the absolute scale is right)",
@@ -97,6 +104,8 @@ def scene_figures(validation: dict) -> dict[str, float]:
         out["delta_e2000_vs_photo_mean"] = v["delta_e2000_vs_photo_mean"]
         out["uncalibrated_delta_e2000_vs_photo_mean"] = v["uncalibrated_delta_e2000_vs_photo_mean"]
         out["calibrated_delta_e2000_vs_photo_mean"] = v["calibrated_delta_e2000_vs_photo_mean"]
+    for name, value in v.get("blend_weight_correlation", {}).items():
+        out[f"{name}: blend_weight_correlation"] = value
     for name, value in v.get("brdf_rel_rms", {}).items():
         out[f"{name}: brdf_rel_rms"] = value
     return out

@@ -62,6 +62,11 @@ def check_rig(rig: dict) -> list[str]:
             "exposure's device values before the thesis merge; use hdr_method = 'thesis' with "
             "characterisation = 'icc', or a float characterisation with Robertson"
         )
+    if rig["chart"]["patches"]:
+        try:
+            _patch_names(rig)
+        except BadInput as exc:
+            problems.extend(exc.problems if hasattr(exc, "problems") else [str(exc)])
     if rig["views"]["holdout"] >= rig["views"]["count"]:
         problems.append(
             f"[views] holdout = {rig['views']['holdout']}: must be below count = "

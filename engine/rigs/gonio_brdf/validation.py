@@ -211,6 +211,33 @@ def _means(de: np.ndarray) -> tuple[float, float]:
     return float(de.mean()), float(below.mean()) if below.size else math.nan
 
 
+def blend_recovery(rig, model, mesh, tex: _Texels) -> dict:
+    """How well the weight textures recover a region's true spatial mix (the bust's patina):
+    the Pearson correlation, over the region's fitted texels, between the true mix weight
+    and the best-correlated basis material's normalised weight."""
+    out = {}
+    names = list(mesh.region_names)
+    w = model.weights.astype(float)
+    total = np.maximum(w.sum(axis=-1), 1e-12)
+    for m in rig["object"]["materials"]:
+        if not m["blend_with"] or m["region"] not in names:
+            continue
+        sel = tex.region == names.index(m["region"])
+        if sel.sum() < 10 or np.ptp(tex.weight[sel]) == 0:
+            continue
+        truth = tex.weight[sel]
+        best = max(
+            (
+                float(np.corrcoef(w[sel][:, j] / total[sel], truth)[0, 1])
+                for j in range(w.shape[-1])
+                if np.ptp(w[sel][:, j]) > 0
+            ),
+            default=float("nan"),
+        )
+        out[m["region"]] = best
+    return {"blend_weight_correlation": out} if out else {}
+
+
 def photo_comparison(capture, rig, models: dict, progress, out_dir: Path) -> dict:
     """ΔE2000 of each model (``{"calibrated": m, "uncalibrated": m}``) on the held-out views."""
     from ...plotting import pyplot, save_png
@@ -327,6 +354,7 @@ def validate_model(capture, model_dir: Path, progress) -> dict:
             out[f"{label}_delta_e2000_vs_spectro"] = table["delta_e2000_vs_spectro"]
     progress.update(0.3, "validation: BRDF error over direction pairs")
     out.update(brdf_errors(rig, root, model, mesh, tex))
+    out.update(blend_recovery(rig, model, mesh, tex))
     progress.update(0.5, "validation: held-out view against its colorimetric photograph")
     vdir = model_dir / "validation"
     vdir.mkdir(parents=True, exist_ok=True)
