@@ -1,15 +1,13 @@
 """The ``hdr`` verb (engine/rigs/gonio_brdf/hdr_cli.py) end to end on files in tmp_path.
 
-The verb is not registered yet (the lead wires it): the tests build its parser from
-``HDR_VERB.add_arguments`` and run it through ``engine.cli.main`` with the registry's verb
-list patched, so exit codes and messages are the real CLI's."""
+The tests run it through ``engine.cli.main`` with the registry's verb list cut to this verb,
+so exit codes and messages are the real CLI's."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -207,14 +205,36 @@ def test_unresolved_pixels_are_nan_and_counted(tmp_path, cli, capsys):
     assert side["too_bright"] == side["unresolved"]
 
 
-def test_icc_without_the_module(tmp_path, cli, capsys, monkeypatch):
+def test_icc_colour_needs_an_input_profile(tmp_path, cli, capsys):
+    """--colour with a display profile (LittleCMS's sRGB) or a file that is no profile at all:
+    exit 2 naming the file and what is allowed; nothing written."""
+    from engine.rigs.gonio_brdf import lcms
+
     _, paths = write_series(tmp_path)
-    (tmp_path / "cam.icc").write_bytes(b"\0" * 128)
-    monkeypatch.setitem(sys.modules, "engine.rigs.gonio_brdf.icc", None)  # import fails
+    with lcms.Profile.srgb() as s:
+        display = s.save(tmp_path / "display.icc")
+    (tmp_path / "junk.icc").write_bytes(b"\0" * 128)
+    for prof, expect in ((display, "'mntr' (display)"), (tmp_path / "junk.icc", "not an ICC")):
+        code, _, err = cli(capsys, *paths, "--times", TIMES_ARG, "--out", tmp_path / "o.exr",
+                           "--colour", prof)  # fmt: skip
+        assert code == 2 and expect in err and prof.name in err, err
+        assert not (tmp_path / "o.exr").exists()
+
+
+def test_icc_colour_with_an_input_profile(tmp_path, cli, capsys):
+    """A real input profile (colprof, from a simulated chart) converts the merge to XYZ."""
+    from engine.rigs.gonio_brdf import colour_chart, icc
+
+    rgb = colour_chart.camera_rgb("D65")
+    xyz = colour_chart.chart_xyz("D50")
+    prof = icc.build_input_profile(0.9 * rgb / rgb.max(), xyz, colour_chart.patch_names(),
+                                   tmp_path / "cam.icc")  # fmt: skip
+    _, paths = write_series(tmp_path)
     code, _, err = cli(capsys, *paths, "--times", TIMES_ARG, "--out", tmp_path / "o.exr",
-                       "--colour", tmp_path / "cam.icc")  # fmt: skip
-    assert code == 2 and "ICC profiles need engine/rigs/gonio_brdf/icc.py" in err
-    assert not (tmp_path / "o.exr").exists()
+                       "--colour", prof)  # fmt: skip
+    assert code == 0, err
+    side = json.loads((tmp_path / "o.json").read_text())
+    assert "ICC" in side["colour"] and np.isfinite(exr(tmp_path / "o.exr")).any()
 
 
 @pytest.mark.parametrize(

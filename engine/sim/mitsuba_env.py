@@ -179,12 +179,17 @@ def _candidates(requested: str, flavour: str) -> list[str]:
         order = ["llvm" + ad, "scalar_" + flavour]
     elif requested == "scalar":
         order = ["scalar_" + flavour]
-    else:  # a full variant name, in the flavour asked for (llvm_ad_rgb -> llvm_ad_spectral)
-        for other in ("_rgb", "_spectral"):
-            if requested.endswith(other) and other != "_" + flavour:
-                requested = requested[: -len(other)] + "_" + flavour
+    else:  # a full variant name
         order = [requested]
     return order
+
+
+def in_flavour(variant: str, flavour: str) -> str:
+    """``variant`` in ``flavour`` (``llvm_ad_rgb`` → ``llvm_ad_spectral``); others unchanged."""
+    for other in ("_rgb", "_spectral"):
+        if variant.endswith(other) and other != "_" + flavour:
+            return variant[: -len(other)] + "_" + flavour
+    return variant
 
 
 def choose_variant(
@@ -198,8 +203,8 @@ def choose_variant(
     source = "requested"
     if requested is None or requested == "auto":
         env_value = os.environ.get("ACQLAB_MITSUBA_VARIANT", "").strip()
-        if env_value:
-            requested, source = env_value, "ACQLAB_MITSUBA_VARIANT"
+        if env_value:  # the user's choice of device, in the flavour this caller needs
+            requested, source = in_flavour(env_value, flavour), "ACQLAB_MITSUBA_VARIANT"
         else:
             requested, source = "auto", "auto"
     cache = _read_cache() if use_cache else {}
@@ -257,7 +262,7 @@ def load_mitsuba(requested: str | None = None, flavour: str = "rgb"):
     if (
         _chosen is None
         or (requested not in (None, "auto") and requested != _chosen.variant)
-        or not _chosen.variant.endswith("_" + flavour)
+        or (requested in (None, "auto") and not _chosen.variant.endswith("_" + flavour))
     ):
         choice = choose_variant(requested, flavour)
         for note in choice.warnings:

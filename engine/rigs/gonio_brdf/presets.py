@@ -5,47 +5,7 @@ bird, the glossy two-colour carafe, the corroded bust), cameras and lights (see
 from __future__ import annotations
 
 from ...presets import Preset, table
-
-
-def _mat(name, region, reflectance, gloss="roughplastic", roughness=0.2, specular=0.5, **kw):
-    m = {
-        "name": name,
-        "region": region,
-        "gloss_model": gloss,
-        "reflectance": reflectance,
-        "roughness": roughness,
-        "specular": specular,
-    }
-    m.update(kw)
-    return m
-
-
-# The bird (thesis fig. 5.3): paints from diffuse to glossy, one per region.
-BIRD_MATERIALS = [
-    _mat("body paint", "body", "colourchecker:orange yellow", roughness=0.35),
-    _mat("head paint", "head", "colourchecker:moderate red", roughness=0.15),
-    _mat("beak paint", "beak", "colourchecker:yellow", roughness=0.1),
-    _mat("wing paint", "wings", "colourchecker:blue", gloss="diffuse"),
-    _mat("tail paint", "tail", "colourchecker:dark skin", gloss="principled", roughness=0.3),
-]
-# The carafe: a glossy glaze in two colours.
-CARAFE_MATERIALS = [
-    _mat("blue glaze", "body", "colourchecker:purplish blue", roughness=0.08, specular=0.6),
-    _mat("white glaze", "neck", "colourchecker:neutral 8 (.23 D)", roughness=0.08, specular=0.6),
-]
-# The bust: bronze, spatially mixed with a green patina by the object's corrosion weight.
-BUST_MATERIALS = [
-    _mat(
-        "bronze",
-        "bronze",
-        "colourchecker:orange",
-        gloss="principled",
-        roughness=0.25,
-        specular=0.5,
-        blend_with="patina",
-    ),
-    _mat("patina", "", "colourchecker:bluish green", gloss="diffuse"),
-]
+from .schema import BIRD_MATERIALS, BUST_MATERIALS, CARAFE_MATERIALS
 
 OBJECT_MATERIALS = {"bird": BIRD_MATERIALS, "carafe": CARAFE_MATERIALS, "bust": BUST_MATERIALS}
 

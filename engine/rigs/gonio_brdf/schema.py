@@ -83,6 +83,49 @@ MATERIAL_FIELDS = {
     ),
 }
 
+
+def _mat(name, region, reflectance, gloss="roughplastic", roughness=0.2, specular=0.5, **kw):
+    """A complete material table (every key of MATERIAL_FIELDS, as a loaded rig has it)."""
+    m = {k: f.default for k, f in MATERIAL_FIELDS.items() if not f.required}
+    m.update(
+        name=name,
+        region=region,
+        gloss_model=gloss,
+        reflectance=reflectance,
+        roughness=roughness,
+        specular=specular,
+    )
+    m.update(kw)
+    return m
+
+
+# The bird (thesis fig. 5.3): paints from diffuse to glossy, one per region.
+BIRD_MATERIALS = [
+    _mat("body paint", "body", "colourchecker:orange yellow", roughness=0.35),
+    _mat("head paint", "head", "colourchecker:moderate red", roughness=0.15),
+    _mat("beak paint", "beak", "colourchecker:yellow", roughness=0.1),
+    _mat("wing paint", "wings", "colourchecker:blue", gloss="diffuse"),
+    _mat("tail paint", "tail", "colourchecker:dark skin", gloss="principled", roughness=0.3),
+]
+# The carafe: a glossy glaze in two colours.
+CARAFE_MATERIALS = [
+    _mat("blue glaze", "body", "colourchecker:purplish blue", roughness=0.08, specular=0.6),
+    _mat("white glaze", "neck", "colourchecker:neutral 8 (.23 D)", roughness=0.08, specular=0.6),
+]
+# The bust: bronze, spatially mixed with a green patina by the object's corrosion weight.
+BUST_MATERIALS = [
+    _mat(
+        "bronze",
+        "bronze",
+        "colourchecker:orange",
+        gloss="principled",
+        roughness=0.25,
+        specular=0.5,
+        blend_with="patina",
+    ),
+    _mat("patina", "", "colourchecker:bluish green", gloss="diffuse"),
+]
+
 SCHEMA = {
     "object": {
         "preset": Field(
@@ -105,9 +148,9 @@ SCHEMA = {
         ),
         "materials": Field(
             "table_list",
-            [],
+            BIRD_MATERIALS,
             items=MATERIAL_FIELDS,
-            doc="one table per material region ([[object.materials]])",
+            doc="one table per material region ([[object.materials]]); default: the bird's",
         ),
     },
     "light": {

@@ -155,7 +155,10 @@ def spectro_table(rig, root, model, mesh, tex: _Texels) -> dict:
         return {}
     ty = np.array([r["true_xyz"][1] for r in rows.values()])
     my = np.array([r["model_xyz"][1] for r in rows.values()])
-    scale = float((ty * my).sum() / max((my * my).sum(), 1e-30))
+    # the per-object scale: the geometric mean of the regions' Y ratios (each region counts
+    # once, so one bright region does not set the scale of all)
+    ok = (ty > 0) & (my > 0)
+    scale = float(np.exp(np.mean(np.log(ty[ok] / my[ok])))) if ok.any() else 1.0
     white = colour_chart.white_xyz("D50")
     de00, de76 = {}, {}
     table = {}
