@@ -108,8 +108,51 @@ def _mesh_object(model, name):
     return obj
 
 
+def _cluster_sockets(iface, j: int, fit: dict, rgb_matrix) -> None:
+    """The group inputs of cluster ``j``: Base Color, Roughness and IOR (Principled) or Base
+    Color, Specular Color and Roughness (Diffuse + Glossy)."""
+
+    def colour(label, xyz):
+        rgb = np.clip(rgb_matrix @ np.asarray(xyz, float), 0.0, None)
+        s = iface.new_socket(f"Cluster {j} {label}", in_out="INPUT", socket_type="NodeSocketColor")
+        s.default_value = (*[float(c) for c in rgb], 1.0)
+
+    def number(label, value, lo, hi):
+        s = iface.new_socket(f"Cluster {j} {label}", in_out="INPUT", socket_type="NodeSocketFloat")
+        s.default_value, s.min_value, s.max_value = float(value), lo, hi
+
+    colour("Base Color", fit["base_xyz"])
+    if fit["model"] == "diffuse_glossy":
+        colour("Specular Color", fit["spec_xyz"])
+        number("Roughness", fit["roughness"], 0.0, 1.0)
+    else:
+        number("Roughness", fit["roughness"], 0.0, 1.0)
+        number("IOR", fit["ior"], 1.0, 1000.0)
+
+
+def _diffuse_glossy(nodes, links, gin, j: int, loc):
+    """Diffuse BSDF (roughness 0: Lambert) + Glossy BSDF (GGX, single scattering)."""
+    x, y = loc
+    d = nodes.new("ShaderNodeBsdfDiffuse")
+    d.location = (x - 200, y)
+    _set(d, "Roughness", 0.0)
+    g = nodes.new("ShaderNodeBsdfGlossy")
+    g.location = (x - 200, y - 250)
+    g.distribution = "GGX"
+    _set(g, "Anisotropy", 0.0)
+    add = nodes.new("ShaderNodeAddShader")
+    add.location = (x, y)
+    links.new(gin.outputs[f"Cluster {j} Base Color"], d.inputs["Color"])
+    links.new(gin.outputs[f"Cluster {j} Specular Color"], g.inputs["Color"])
+    links.new(gin.outputs[f"Cluster {j} Roughness"], g.inputs["Roughness"])
+    links.new(d.outputs[0], add.inputs[0])
+    links.new(g.outputs[0], add.inputs[1])
+    return add.outputs[0]
+
+
 def build_group(model, model_dir: Path, fits, rgb_matrix, colour_source) -> bpy.types.NodeTree:
-    """The node group "Lafortune BRDF (fitted)" (see the module docstring)."""
+    """The node group "Lafortune BRDF (fitted)" (see the module docstring); ``fits``: one
+    dict per cluster as :func:`engine.rigs.gonio_brdf.blender_approx.fit_clusters` gives."""
     ng = bpy.data.node_groups.new(GROUP_NAME, "ShaderNodeTree")
     iface = ng.interface
     iface.new_socket("BSDF", in_out="OUTPUT", socket_type="NodeSocketShader")
@@ -118,19 +161,9 @@ def build_group(model, model_dir: Path, fits, rgb_matrix, colour_source) -> bpy.
     gin, gout = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     gin.location, gout.location = (-1400, 0), (1200, 0)
     for j, fit in enumerate(fits):
-        rgb = np.clip(rgb_matrix @ fit.base_xyz, 0.0, None)
-        s = iface.new_socket(
-            f"Cluster {j} Base Color", in_out="INPUT", socket_type="NodeSocketColor"
-        )
-        s.default_value = (*[float(c) for c in rgb], 1.0)
-        s = iface.new_socket(
-            f"Cluster {j} Roughness", in_out="INPUT", socket_type="NodeSocketFloat"
-        )
-        s.default_value, s.min_value, s.max_value = fit.roughness, 0.0, 1.0
-        s = iface.new_socket(f"Cluster {j} IOR", in_out="INPUT", socket_type="NodeSocketFloat")
-        s.default_value, s.min_value, s.max_value = fit.ior, 1.0, 1000.0
+        _cluster_sockets(iface, j, fit, rgb_matrix)
     ng["acqlab_clusters"] = json.dumps([c.to_table() for c in model.clusters])
-    ng["acqlab_fit"] = json.dumps([f.to_json() for f in fits])
+    ng["acqlab_fit"] = json.dumps(list(fits))
     ng["acqlab_colour"] = json.dumps(
         {"xyz_d50_to_scene_linear": rgb_matrix.tolist(), "source": colour_source}
     )
@@ -168,12 +201,16 @@ def build_group(model, model_dir: Path, fits, rgb_matrix, colour_source) -> bpy.
 
     shader, total = None, None
     for j in range(k):
-        p = _principled(nodes, (-300, -700 * j))
-        links.new(gin.outputs[f"Cluster {j} Base Color"], p.inputs["Base Color"])
-        links.new(gin.outputs[f"Cluster {j} Roughness"], p.inputs["Roughness"])
-        links.new(gin.outputs[f"Cluster {j} IOR"], p.inputs["IOR"])
+        if fits[j]["model"] == "diffuse_glossy":
+            out = _diffuse_glossy(nodes, links, gin, j, (-300, -700 * j))
+        else:
+            p = _principled(nodes, (-300, -700 * j))
+            links.new(gin.outputs[f"Cluster {j} Base Color"], p.inputs["Base Color"])
+            links.new(gin.outputs[f"Cluster {j} Roughness"], p.inputs["Roughness"])
+            links.new(gin.outputs[f"Cluster {j} IOR"], p.inputs["IOR"])
+            out = p.outputs[0]
         if shader is None:
-            shader, total = p.outputs[0], weights[0]
+            shader, total = out, weights[0]
             continue
         total = math("ADD", total, weights[j], (-600, -700 * j + 200))
         fac = math("DIVIDE", weights[j], total, (0, -700 * j + 200))  # 0/0 gives 0 in Blender
@@ -181,7 +218,7 @@ def build_group(model, model_dir: Path, fits, rgb_matrix, colour_source) -> bpy.
         mix.location = (300, -700 * j)
         links.new(fac, mix.inputs[0])
         links.new(shader, mix.inputs[1])
-        links.new(p.outputs[0], mix.inputs[2])
+        links.new(out, mix.inputs[2])
         shader = mix.outputs[0]
     scale = nodes.new("ShaderNodeMixShader")  # min(Σt, 1) · mix (Fac clamps at 1)
     scale.location = (900, 0)
@@ -191,13 +228,43 @@ def build_group(model, model_dir: Path, fits, rgb_matrix, colour_source) -> bpy.
     return ng
 
 
+FIT_KEYS = {
+    "principled": ("base_xyz", "roughness", "ior", "rel_rms"),
+    "diffuse_glossy": ("base_xyz", "spec_xyz", "roughness", "rel_rms"),
+}
+
+
+def stored_fits(model_dir: Path, clusters: int) -> list[dict] | None:
+    """``results["blender_principled"]`` of the folder's model.json (the fit stage's
+    :func:`blender_approx.fit_clusters`), or None where it is missing or does not fit the
+    clusters (an entry without ``model`` is a Principled fit)."""
+    try:
+        res = json.loads((Path(model_dir) / "model.json").read_text(encoding="utf-8"))["results"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    fits = res.get("blender_principled") if isinstance(res, dict) else None
+    if not isinstance(fits, list) or len(fits) != clusters:
+        return None
+    out = []
+    for f in fits:
+        if not isinstance(f, dict):
+            return None
+        f = {"model": "principled", **f}
+        keys = FIT_KEYS.get(f["model"])
+        if keys is None or any(key not in f for key in keys):
+            return None
+        out.append(f)
+    return out
+
+
 def import_svbrdf(model_dir, context, name: str | None = None) -> bpy.types.Object:
     """Import a gonio-BRDF model folder (raises BadInput for a broken folder); the new object."""
     model_dir = Path(model_dir).resolve()
     model = read_svbrdf_model(model_dir)
     name = name or model_dir.name
-    pairs = blender_approx.fit_directions()
-    fits = [blender_approx.fit_principled(c, pairs) for c in model.clusters]
+    fits = stored_fits(model_dir, len(model.clusters))
+    if fits is None:  # a model folder from before the fit stage stored them: fit now
+        fits = blender_approx.fit_clusters(model.clusters)
     rgb_matrix, source = blender_approx.xyz_d50_to_scene_linear(ocio_config_path())
     obj = _mesh_object(model, f"AcqLab BRDF {name}")
     ng = build_group(model, model_dir, fits, rgb_matrix, source)
@@ -213,6 +280,6 @@ def import_svbrdf(model_dir, context, name: str | None = None) -> bpy.types.Obje
     nt.links.new(grp.outputs["BSDF"], out.inputs["Surface"])
     obj.data.materials.append(mat)
     obj["acqlab_model_dir"] = str(model_dir)
-    obj["acqlab_fit_rel_rms"] = [f.rel_rms for f in fits]
+    obj["acqlab_fit_rel_rms"] = [float(f["rel_rms"]) for f in fits]
     lab_collection(context.scene).objects.link(obj)
     return obj

@@ -413,3 +413,138 @@ def xyz_d50_to_scene_linear(config_path: str | Path | None) -> tuple[np.ndarray,
     else:
         note = "fallback (no config): "
     return XYZ_D65_TO_REC709 @ adapt, note + "IEC 61966-2-1 linear Rec.709, Bradford D50→D65"
+
+
+# -- Diffuse + Glossy (GGX) ------------------------------------------------------------------
+#
+# The second Blender form: Add Shader of a Diffuse BSDF (roughness 0: Lambert, colour ``base``)
+# and a Glossy BSDF (distribution GGX, single scattering, colour ``spec``), both colours free
+# per channel. Cycles' Glossy BSDF has no Fresnel (its colour multiplies D G2 / (4 μi μo)), so
+# it follows a Lafortune lobe, which has none either, better than the Principled layer does:
+#
+#     f(wi, wo) = base / π + spec · D(h) G2(wi, wo) / (4 μi μo)
+#
+# For a fixed roughness the model is linear in (base_k, spec_k) per channel: each channel is a
+# two-unknown non-negative least-squares problem, solved in closed form; the roughness is a
+# one-dimensional search (grid, then bounded Brent). Same residual and pairs as the Principled
+# fit.
+
+
+def glossy_ggx(roughness: float, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    """Cycles' Glossy BSDF (GGX, colour 1) without the cosine: D G2 / (4 μi μo), (N,)."""
+    alpha = roughness * roughness
+    mi_, mo = wi[..., 2], wo[..., 2]
+    h = wi + wo
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+    g = 1.0 / (1.0 + ggx_lambda(alpha, mi_) + ggx_lambda(alpha, mo))
+    val = ggx_d(alpha, h[..., 2]) * g / (4.0 * np.maximum(mi_ * mo, 1e-12))
+    return np.where((mi_ > 0) & (mo > 0), val, 0.0)
+
+
+def diffuse_glossy_xyz(base_xyz, spec_xyz, roughness: float, wi, wo) -> np.ndarray:
+    """The Diffuse + Glossy model in the model's XYZ: (N, 3)."""
+    up = ((wi[:, 2] > 0) & (wo[:, 2] > 0))[:, None]
+    diffuse = up * np.asarray(base_xyz)[None] / math.pi
+    return diffuse + glossy_ggx(roughness, wi, wo)[:, None] * np.asarray(spec_xyz)[None]
+
+
+def _nnls2(a: np.ndarray, b: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """min ‖x a + z b − y‖² over x, z ≥ 0 (closed form): (x, z, residual²)."""
+    aa, bb, ab, ay, by, yy = a @ a, b @ b, a @ b, a @ y, b @ y, y @ y
+    best = (0.0, 0.0, yy)
+    det = aa * bb - ab * ab
+    cands = []
+    if det > 1e-300:
+        x, z = (ay * bb - by * ab) / det, (by * aa - ay * ab) / det
+        if x >= 0 and z >= 0:
+            cands.append((x, z))
+    if aa > 0:
+        cands.append((max(ay / aa, 0.0), 0.0))
+    if bb > 0:
+        cands.append((0.0, max(by / bb, 0.0)))
+    for x, z in cands:
+        r2 = yy - 2 * (x * ay + z * by) + x * x * aa + z * z * bb + 2 * x * z * ab
+        if r2 < best[2]:
+            best = (x, z, max(r2, 0.0))
+    return best
+
+
+@dataclass(frozen=True)
+class DiffuseGlossyFit:
+    """Fitted Diffuse + Glossy parameters of one cluster (colours in the model's XYZ)."""
+
+    base_xyz: np.ndarray
+    spec_xyz: np.ndarray
+    roughness: float
+    rel_rms: float
+
+    def to_json(self) -> dict:
+        return {
+            "model": "diffuse_glossy",
+            "base_xyz": [float(v) for v in self.base_xyz],
+            "spec_xyz": [float(v) for v in self.spec_xyz],
+            "roughness": self.roughness,
+            "rel_rms": self.rel_rms,
+        }
+
+
+def fit_diffuse_glossy(model: LafortuneModel, pairs=None) -> DiffuseGlossyFit:
+    """Least-squares Diffuse + Glossy (GGX) for one Lafortune model in XYZ (see above)."""
+    from scipy.optimize import minimize_scalar
+
+    wi, wo = pairs if pairs is not None else fit_directions()
+    target = evaluate(model, wi, wo)
+    sw = np.maximum(wi[:, 2], 0.0)
+    up = ((wi[:, 2] > 0) & (wo[:, 2] > 0)).astype(float)
+    a = sw * up / math.pi
+    ys = [target[:, k] * sw for k in range(3)]
+    norm = float(np.sqrt(sum(y @ y for y in ys)))
+
+    def solve(r):
+        b = sw * glossy_ggx(r, wi, wo)
+        sols = [_nnls2(a, b, y) for y in ys]
+        return sols, sum(s[2] for s in sols)
+
+    grid = np.geomspace(ROUGHNESS_BOUNDS[0], ROUGHNESS_BOUNDS[1], 24)
+    costs = [solve(r)[1] for r in grid]
+    i = int(np.argmin(costs))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    r_best, c_best = float(grid[i]), costs[i]
+    if hi > lo:
+        res = minimize_scalar(
+            lambda r: solve(r)[1], bounds=(lo, hi), method="bounded", options={"xatol": 1e-4}
+        )
+        if res.fun < c_best:
+            r_best, c_best = float(res.x), float(res.fun)
+    sols, cost = solve(r_best)
+    rel = float(np.sqrt(cost) / norm) if norm > 0 else 0.0
+    return DiffuseGlossyFit(
+        base_xyz=np.array([s[0] for s in sols]),
+        spec_xyz=np.array([s[1] for s in sols]),
+        roughness=r_best,
+        rel_rms=rel,
+    )
+
+
+def fit_clusters(models: list[LafortuneModel], pairs=None) -> list[dict]:
+    """The Blender approximation of every cluster, JSON-able, for ``model.json``'s
+    ``results["blender_principled"]``: per cluster the better (smaller ``rel_rms``) of
+
+    - ``{"model": "principled", "base_xyz", "roughness", "ior", "rel_rms", "nfev"}`` (the
+      Principled BSDF, :func:`fit_principled`) and
+    - ``{"model": "diffuse_glossy", "base_xyz", "spec_xyz", "roughness", "rel_rms"}`` (Diffuse
+      + Glossy GGX, :func:`fit_diffuse_glossy`),
+
+    each with ``"alternative"``: the other fit's ``rel_rms``. Colours are the model's XYZ (D50
+    PCS); the extension converts them to scene-linear RGB at import.
+    """
+    pairs = pairs if pairs is not None else fit_directions()
+    out = []
+    for m in models:
+        p = fit_principled(m, pairs).to_json()
+        p["model"] = "principled"
+        dg = fit_diffuse_glossy(m, pairs).to_json()
+        best, other = (dg, p) if dg["rel_rms"] < p["rel_rms"] else (p, dg)
+        best["alternative"] = {"model": other["model"], "rel_rms": other["rel_rms"]}
+        out.append(best)
+    return out
