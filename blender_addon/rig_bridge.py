@@ -108,6 +108,9 @@ def _stage_table(sub, fields: dict, table: dict) -> None:
         setattr(sub, prop_name(key), value)
 
 
+stage_table = _stage_table  # public: presets stage their tables with it
+
+
 def stage_rig(group, rig: dict, filepath: str | os.PathLike | None = None) -> None:
     """Copy a validated rig into its kind's staging group (``scene.acqlab.<kind>``)."""
     problems: list[str] = []

@@ -171,10 +171,11 @@ def draw_preset_buttons(layout, presets, group: str, operator: str, prop="preset
 def stage_preset(group, preset) -> None:
     """Set the values of an engine preset (:class:`engine.presets.Preset`) in a staging group,
     as ``engine.presets.apply`` does on a rig dict."""
+    from .rig_bridge import stage_table  # bpy-dependent; arrays of tables and lists
+
     for table, values in preset.values.items():
         sub = getattr(group, table)
-        for key, value in values.items():
-            setattr(sub, prop_name(key), value)
+        stage_table(sub, type(sub).acqlab_fields, values)
 
 
 def preset_items(presets, groups: tuple[str, ...]) -> list[tuple[str, str, str]]:

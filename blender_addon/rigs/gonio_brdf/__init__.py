@@ -1,12 +1,18 @@
-"""The gonio-BRDF rig in Blender (thesis ch. 5): import of a fitted SVBRDF model folder.
-
-``build.py`` holds :func:`build.import_svbrdf` (call it from an "Import BRDF model" operator).
-Until the rig has ``ops.py``/``panels.py``/``props.py``, the record is a bare one (staging
-properties and the Lab panel only); replace it with ``BlenderRig.from_folder(...)`` then.
-"""
+"""The gonio-BRDF rig in Blender (thesis ch. 5): the object (a picked mesh, exported with its
+regions, or a preset), its materials, the rig tables, Simulate / Fit / Validate and Import of
+the fitted SVBRDF. See :mod:`...rig_template` for the layout; ``build.py`` imports a model
+folder, ``mesh_export.py`` writes a mesh as the rig's OBJ, ``staging.py`` holds the hooks."""
 
 from __future__ import annotations
 
 from ...rig_template import BlenderRig
+from . import ops, panels, props, staging
 
-RIG = BlenderRig(kind="gonio_brdf")
+RIG = BlenderRig.from_folder(
+    staging.KIND,
+    props,
+    ops,
+    panels,
+    before_stage=staging.before_stage,
+    after_run=staging.after_run,
+)
