@@ -197,6 +197,7 @@ def phase(work: str, run: str) -> None:
 
         def obj_export():
             group.rig_name = "panel test"
+            group.filepath = str(work_dir / "panel_test.toml")  # the OBJ goes beside it
             warnings = staging.before_stage(bpy.context, group)
             rig = bridge.staged_rig(group)
             path = Path(rig["object"]["mesh_file"])
@@ -206,7 +207,7 @@ def phase(work: str, run: str) -> None:
                 name: int((mesh.face_region == i).sum()) for i, name in enumerate(mesh.region_names)
             }
             ok = (
-                path.name == "panel_test_object.obj"
+                path.resolve() == (work_dir / "panel_test_object.obj").resolve()
                 and counts == {"left": 2, "right": 2}
                 and np.allclose(hi - lo, [400.0, 200.0, 0.0], atol=1e-3)
                 and np.allclose(0.5 * (lo + hi), 0.0, atol=1e-3)

@@ -270,6 +270,7 @@ def phase(work: str) -> None:
             kind = rec.kind
             scene.acqlab.kind = kind
             group = getattr(scene.acqlab, kind)
+            before = bridge.rig_dict(group)
             schema = engine_rigs.get_kind(kind).schema
             controls = sorted(
                 {
@@ -286,7 +287,7 @@ def phase(work: str) -> None:
                     rig = bridge.rig_dict(group)
                     records: list = []
                     for panel in rec.panel_classes:
-                        if panel.poll(bpy.context):
+                        if issubclass(panel, bpy.types.Panel) and panel.poll(bpy.context):
                             fake = type("P", (), {"layout": ActiveLayout(records)})()
                             panel.draw(fake, bpy.context)
                     for data, prop, active in records:
@@ -298,7 +299,13 @@ def phase(work: str) -> None:
                         greyed += not active
                         if active != want:
                             problems.append(f"{path}={choice}: {prop} drawn {active}, want {want}")
-            bridge.stage_rig(group, rigfile.validate_rig(rigfile.default_rig(kind)))
+            try:
+                default = rigfile.validate_rig(rigfile.default_rig(kind))
+            except (
+                rigfile.BadInput
+            ):  # gonio_brdf: its default rig has no material, so it is invalid
+                default = before
+            bridge.stage_rig(group, default)
         scene.acqlab.kind = kinds[0]
         return not problems, {"problems": problems[:20], "compared": compared, "greyed": greyed}
 
