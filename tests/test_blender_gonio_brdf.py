@@ -27,7 +27,8 @@ from pathlib import Path
 from blender_helpers import ROOT, Checks, check, needs_bpy, phase_dirs, run_phase
 
 PACKAGE = "acquisition_lab"
-# Measured (bpy 5.0.1, 2 cores, 64 spp): mean ΔE2000 7.81 over 3266 surface pixels — 0.15 on
+# Measured with Principled only (bpy 5.0.1, 2 cores, 64 spp; since fit_clusters picks Diffuse +
+# Glossy for the glossy cluster: 5.67, 0.11 / 10.9): mean ΔE2000 7.81 over 3266 pixels — 0.15 on
 # one image half, 15.0 on the other (the glossy cluster: its Principled fit has rel_rms 0.56,
 # GGX + Fresnel cannot follow that Lafortune lobe; see docs/gonio-brdf-blender.md). The
 # Lambertian half (0.15) checks the colour matrix and the light's units (median Y ratio 0.9999);
