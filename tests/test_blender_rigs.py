@@ -270,7 +270,6 @@ def phase(work: str) -> None:
             kind = rec.kind
             scene.acqlab.kind = kind
             group = getattr(scene.acqlab, kind)
-            before = bridge.rig_dict(group)
             schema = engine_rigs.get_kind(kind).schema
             controls = sorted(
                 {
@@ -299,13 +298,7 @@ def phase(work: str) -> None:
                         greyed += not active
                         if active != want:
                             problems.append(f"{path}={choice}: {prop} drawn {active}, want {want}")
-            try:
-                default = rigfile.validate_rig(rigfile.default_rig(kind))
-            except (
-                rigfile.BadInput
-            ):  # gonio_brdf: its default rig has no material, so it is invalid
-                default = before
-            bridge.stage_rig(group, default)
+            bridge.stage_rig(group, rigfile.validate_rig(rigfile.default_rig(kind)))
         scene.acqlab.kind = kinds[0]
         return not problems, {"problems": problems[:20], "compared": compared, "greyed": greyed}
 

@@ -288,6 +288,13 @@ def fit_svbrdf(capture, model_dir, progress, rig, calib, paths, primary, compari
             texel_bary=at.texel_bary.astype(np.float32),
             assignment=res.assignment.reshape(at.size, at.size).astype(np.int16),
         )
+        if tag == "primary":
+            # the Blender material's parameters, fitted here once (least squares over
+            # directions, blender_approx.py) so that the import needs neither scipy nor time
+            from . import blender_approx
+
+            progress.update(0.75, "fitting the Blender approximation of each basis material")
+            info["blender_principled"] = blender_approx.fit_clusters(res.models)
         model_io.write_svbrdf_model(sub, model, capture.root, {**info, "texels_file": "texels.npz"})
         results[tag] = info
     write_json(model_dir / "fit_views.json", {"views": counts, "unresolved_pixels": unresolved})
