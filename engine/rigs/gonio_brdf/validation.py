@@ -37,6 +37,7 @@ from ...atomic import write_json
 from . import colour_chart, poses
 
 PAIR_SEED = 2718
+PHOTO_SPP = 9  # the model is rendered on a 3 × 3 sub-pixel grid, as the truth is antialiased
 PURE = 0.05  # a blended region's texels with true weight below this / above 1 − this are pure
 
 
@@ -282,7 +283,9 @@ def photo_comparison(capture, rig, models: dict, progress, out_dir: Path) -> dic
         fig, ax = plt.subplots(1, len(models), figsize=(4 * len(models), 3.6))
         ax = np.atleast_1d(ax)
         for a, (label, model) in zip(ax, models.items(), strict=True):
-            img = np.asarray(model_render.render_model(model, cam, view["light_mm"], 1.0, mi))
+            img = np.asarray(
+                model_render.render_model(model, cam, view["light_mm"], 1.0, mi, spp=PHOTO_SPP)
+            )
             de, _ = _lab_de(img[use], truth[use], white)
             des[label].append(de)
             rec[label] = float(de.mean()) if de.size else math.nan
