@@ -34,6 +34,11 @@ PACKAGE = "acquisition_lab"
 # Lambertian half (0.15) checks the colour matrix and the light's units (median Y ratio 0.9999);
 # RGB read as XYZ scores 23. Bound: the measured mean plus ~15 % for noise/Blender versions.
 MEAN_DE_BOUND = 9.0
+# The known answer's two clusters (a blue and a yellow Lafortune glaze, n ≈ 14 and 25) as
+# imported (Diffuse + Glossy fits): measured mean ΔE2000 1.09 (median 0.52, Y ratio 1.011) over
+# the 1305 lit surface pixels of the held-out view (96², Cycles 64 spp); bound = measured + 30 %
+# for Cycles noise and Blender versions.
+HELD_OUT_DE_BOUND = 1.4
 
 
 if "pytest" in sys.modules:
@@ -56,6 +61,14 @@ if "pytest" in sys.modules:
         detail = check(report, "cycles_vs_engine")["detail"]
         print(json.dumps(detail, indent=1))
         assert detail["mean_de2000"] < MEAN_DE_BOUND
+
+    def test_cycles_of_a_fitted_model_from_its_held_out_view(report):
+        """The issue's check: the imported material of a real fit (brdf_known_answer at test
+        size) rendered by Cycles from the capture's held-out view and light, against the
+        engine's render of the model there."""
+        detail = check(report, "held_out_view")["detail"]
+        print(json.dumps(detail, indent=1))
+        assert detail["mean_de2000"] < HELD_OUT_DE_BOUND
 
 
 def _load_package():
@@ -199,6 +212,75 @@ def phase(work: str) -> None:
         return True, detail
 
     checks.step("cycles_vs_engine", cycles_vs_engine)
+
+    def held_out_view():
+        from engine.capture import Capture
+        from engine.pipeline import run
+        from engine.progress import Progress
+        from engine.rigs.gonio_brdf.model_io import read_svbrdf_model
+        from engine.rigs.gonio_brdf.poses import camera_from_json
+
+        out = run(ROOT / "scenes" / "brdf_known_answer.toml", work_dir / "ka", size="test",
+                  progress=Progress("none"))  # fmt: skip
+        del out
+        model_dir = work_dir / "ka" / "model"
+        model = read_svbrdf_model(model_dir)
+        calib = Capture.open(work_dir / "ka" / "capture").index["calibration"]
+        view = next(v for v in calib["views"] if v["holdout"])
+        cam = camera_from_json(view["camera"])
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        build.import_svbrdf(model_dir, bpy.context, name="known_answer")
+        scene = bpy.context.scene
+        scene.render.resolution_x, scene.render.resolution_y = cam.width, cam.height
+        cd = bpy.data.cameras.new("cam2")
+        cd.sensor_fit, cd.angle = "HORIZONTAL", math.radians(cam.fov_x_deg)
+        co = bpy.data.objects.new("cam2", cd)
+        rot = np.stack([cam.R[0], -cam.R[1], -cam.R[2]], axis=1)
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = rot, cam.position / 1000.0
+        co.matrix_world = Matrix(m.tolist())
+        scene.collection.objects.link(co)
+        scene.camera = co
+        light_mm = np.asarray(view["light_mm"], float)
+        power = 4 * math.pi  # I = 1 W/sr
+        ld = bpy.data.lights.new("pt2", "POINT")
+        ld.energy, ld.shadow_soft_size = power, 0.0
+        if hasattr(ld, "use_soft_falloff"):
+            ld.use_soft_falloff = False
+        lo = bpy.data.objects.new("pt2", ld)
+        lo.location = tuple(light_mm / 1000.0)
+        scene.collection.objects.link(lo)
+        path = work_dir / "held_out.exr"
+        scene.render.filepath = str(path)
+        t0 = time.perf_counter()
+        bpy.ops.render.render(write_still=True)
+        t_render = time.perf_counter() - t0
+        with OpenEXR.File(str(path)) as f:
+            ch = f.channels()
+            rgb = np.asarray(ch["RGBA"].pixels if "RGBA" in ch else ch["RGB"].pixels, float)
+        rgb = rgb[..., :3]
+        colour = json.loads(bpy.data.node_groups[build.GROUP_NAME]["acqlab_colour"])
+        xyz_b = rgb @ np.linalg.inv(np.array(colour["xyz_d50_to_scene_linear"])).T
+        xyz_e = render_model(model, cam, light_mm, 1e6, spp=9)
+        surf = xyz_e[..., 1] > 0
+        core = surf.copy()
+        core[1:-1, 1:-1] &= surf[:-2, 1:-1] & surf[2:, 1:-1] & surf[1:-1, :-2] & surf[1:-1, 2:]
+        core[[0, -1]] = False
+        core[:, [0, -1]] = False
+        d = float(np.linalg.norm(light_mm))
+        white = np.array([0.9642, 1.0, 0.8249]) * 1e6 / (math.pi * d * d)
+        bright = core & (xyz_e[..., 1] > 0.01 * white[1])
+        de = delta_e2000(xyz_b[bright], xyz_e[bright], white)
+        return True, {
+            "mean_de2000": float(de.mean()),
+            "median_de2000": float(np.median(de)),
+            "pixels": int(bright.sum()),
+            "render_s": t_render,
+            "y_ratio_median": float(np.median(xyz_b[bright, 1] / xyz_e[bright, 1])),
+        }
+
+    checks.step("held_out_view", held_out_view)
 
 
 if __name__ == "__main__" and len(sys.argv) > 2 and sys.argv[1] == "phase":

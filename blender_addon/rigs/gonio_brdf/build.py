@@ -3,8 +3,9 @@
 :func:`import_svbrdf` (the function an "Import BRDF model" operator calls) builds, in the
 collection "Acquisition Lab":
 
-- a mesh object from ``atlas_vertices``/``atlas_faces`` (mm → m), flat-shaded (the engine
-  shades with the geometric normal, see ``model_render.py``), UV map "Atlas" from ``atlas_uv``;
+- a mesh object from ``atlas_vertices``/``atlas_faces`` (mm → m), shaded with the model's
+  corner normals as custom split normals when it has them, else flat with the geometric
+  normal — as ``model_render.py`` shades —, UV map "Atlas" from ``atlas_uv``;
 - one image per ``weights_{g}.exr`` (loaded from the folder, Non-Color, alpha channel-packed,
   Linear, EXTEND), looked up at the UV map "Atlas";
 - the node group **"Lafortune BRDF (fitted)"** (one per import; Blender adds ".001" to repeats)
@@ -101,9 +102,19 @@ def _mesh_object(model, name):
     uv_layer = mesh.uv_layers.new(name="Atlas")
     uv = model.uv[f.ravel()].astype(np.float32)
     uv_layer.data.foreach_set("uv", uv.ravel())
-    mesh.polygons.foreach_set("use_smooth", np.zeros(len(f), bool))
+    smooth = model.normals is not None
+    mesh.polygons.foreach_set("use_smooth", np.full(len(f), smooth, bool))
     mesh.validate()
     mesh.update()
+    if smooth:
+        # the capture's shading normals (the model's corner normals, what render_model
+        # shades with) as custom split normals, one per face corner = loop
+        if hasattr(mesh, "use_auto_smooth"):  # Blender < 4.1 needs it for custom normals
+            mesh.use_auto_smooth = True
+        mesh.normals_split_custom_set(
+            [tuple(n) for n in np.asarray(model.normals, np.float32).reshape(-1, 3)]
+        )
+        mesh.update()
     obj = bpy.data.objects.new(name, mesh)
     return obj
 
