@@ -351,8 +351,14 @@ def _check(n_paths: int, channels, per: str) -> tuple[int, ...]:
     return ch
 
 
+def _jit_ok(tm: TransportMesh) -> bool:
+    from . import transport_drjit
+
+    return transport_drjit.available(tm)
+
+
 def _run(tm, grid, pos0, dir0, inside_dir, face0, power, channels, n_paths, rng, per, progress,
-         cancelled, extra=None) -> Response:
+         cancelled, extra=None, backend="auto") -> Response:
     """Enter every path through the face ``face0`` at ``pos0`` with incident direction ``dir0``
     (all (N, 3), N = n_paths × len(channels)), walk, deposit."""
     t0 = time.perf_counter()
@@ -377,9 +383,18 @@ def _run(tm, grid, pos0, dir0, inside_dir, face0, power, channels, n_paths, rng,
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     p = pos0 - tm.eps_mm * nrm
     keep = w > 0
-    exits, tal, steps, real = _walk(
-        tm, grid, p[keep], d[keep], w[keep], channel[keep], rng, progress, cancelled
-    )
+    use_jit = backend == "drjit" or (backend == "auto" and _jit_ok(tm))
+    if use_jit:
+        from . import transport_drjit
+
+        seed = int(rng.integers(0, 2**31 - 1))
+        exits, tal, steps, real = transport_drjit.walk(
+            tm, grid, p[keep], d[keep], w[keep], channel[keep], seed
+        )
+    else:
+        exits, tal, steps, real = _walk(
+            tm, grid, p[keep], d[keep], w[keep], channel[keep], rng, progress, cancelled
+        )
     tal.update(tal0)
     tal["paint"] += paint0
     tal["backfacing"] = back
@@ -389,7 +404,8 @@ def _run(tm, grid, pos0, dir0, inside_dir, face0, power, channels, n_paths, rng,
     b, se = _deposit(tm, exits, power / np.maximum(np.bincount(channel, minlength=3), 1), per)
     dt = time.perf_counter() - t0
     report(progress, 1.0, f"{n_tot} paths in {dt:.2f} s")
-    return Response(b, se, tal, exits, n_tot, dt, steps, real, extra or {})
+    extra = dict(extra or {}, backend="drjit" if use_jit else "numpy")
+    return Response(b, se, tal, exits, n_tot, dt, steps, real, extra)
 
 
 def impulse_response_detailed(
@@ -404,6 +420,7 @@ def impulse_response_detailed(
     variant: str | None = None,
     progress: ProgressFn = None,
     cancelled: CancelFn = None,
+    backend: str = "auto",
 ) -> Response:
     """:func:`impulse_response` with the standard errors, energy tallies, exits and cost."""
     ch = _check(n_paths, channels, per)
@@ -434,7 +451,7 @@ def impulse_response_detailed(
     return _run(
         tm, grid, np.repeat(hitp[None], n_tot, 0), np.repeat(d[None], n_tot, 0),
         None, np.full(n_tot, prim[0]), np.ones(3), ch, int(n_paths), rng, per, progress,
-        cancelled, {"entry_face": int(prim[0]), "entry_point_mm": hitp.tolist()},
+        cancelled, {"entry_face": int(prim[0]), "entry_point_mm": hitp.tolist()}, backend,
     )
 
 
@@ -483,6 +500,7 @@ def response_to_irradiance_detailed(
     variant: str | None = None,
     progress: ProgressFn = None,
     cancelled: CancelFn = None,
+    backend: str = "auto",
 ) -> Response:
     """:func:`response_to_irradiance` with errors, tallies and cost."""
     tm = prepare_mesh(mesh, variant)
@@ -529,7 +547,7 @@ def response_to_irradiance_detailed(
     return _run(
         tm, grid, np.concatenate(pos), np.concatenate(dirs), None, np.concatenate(face),
         power, channels, int(n_paths), rng, per, progress, cancelled,
-        {"incident_power_W": power.tolist()},
+        {"incident_power_W": power.tolist()}, backend,
     )
 
 
