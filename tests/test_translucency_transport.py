@@ -47,9 +47,13 @@ def test_dipole_against_hand_computation():
     zr, zv = 1 / st, 1 / st + 4 * a / (3 * st)
     s_tr = math.sqrt(3 * 0.01 * st)
     dr, dv = math.hypot(1, zr), math.hypot(1, zv)
-    rd = (1 / st) / (4 * math.pi) * (
-        zr * (1 + s_tr * dr) * math.exp(-s_tr * dr) / dr**3
-        + zv * (1 + s_tr * dv) * math.exp(-s_tr * dv) / dv**3
+    rd = (
+        (1 / st)
+        / (4 * math.pi)
+        * (
+            zr * (1 + s_tr * dr) * math.exp(-s_tr * dr) / dr**3
+            + zv * (1 + s_tr * dv) * math.exp(-s_tr * dv) / dv**3
+        )
     )
     assert float(Fdr(1.3)) == pytest.approx(fdr, rel=1e-12)
     assert float(dipole_Rd(1.0, 1.0, 0.01, 1.3)) == pytest.approx(rd, rel=1e-12)
@@ -143,8 +147,13 @@ def sphere():
 
 
 def _energy(t):
-    return t["exited"] + t["absorbed"] + t["specular"] + t["paint"] + t["lost"] - (
-        t["rr_killed"] - t["rr_added"]
+    return (
+        t["exited"]
+        + t["absorbed"]
+        + t["specular"]
+        + t["paint"]
+        + t["lost"]
+        - (t["rr_killed"] - t["rr_added"])
     )
 
 
@@ -202,8 +211,9 @@ def test_against_volpath_on_a_slab():
     half = (40, 40, 20)
     lv, sv = checks.volpath_normal_radiance(1.1, 1 / 1.1, half, spp=64, res=8)
     med = HomogeneousMedium((1.0, 1.0, 1.0), (0.1, 0.1, 0.1), 1.0)
-    r = impulse_response_detailed(checks.box_mesh(half), med, (0, 0, 20), (0, 0, -1), 60000,
-                                  5, channels=(0,))
+    r = impulse_response_detailed(
+        checks.box_mesh(half), med, (0, 0, 20), (0, 0, -1), 60000, 5, channels=(0,)
+    )
     lo, so = checks.normal_radiance_per_irradiance(r, 0, 20.0)
     assert abs(lo - lv) < 5 * math.hypot(sv, so) + 0.01 * lv, (lo, so, lv, sv)
 
@@ -213,7 +223,8 @@ def test_against_the_dipole_far_from_the_spot():
     # the spot (≥ 6/σ′t): at 100k paths B/(T R_d) was 0.95-1.04 (± 0.012-0.024); nearer
     # (0.5-1 mm) the dipole is 20 % off, as Jensen 2001 fig. 4 shows. Tolerance 12 % at 40k.
     med = jensen_medium("skim_milk")
-    r = impulse_response_detailed(checks.box_mesh((60, 60, 40)), med, (0, 0, 40), (0, 0, -1),
-                                  40000, 6, channels=(2,))
+    r = impulse_response_detailed(
+        checks.box_mesh((60, 60, 40)), med, (0, 0, 40), (0, 0, -1), 40000, 6, channels=(2,)
+    )
     _, ratio, se = checks.dipole_ratio(r, med, np.array([3.0, 4.0, 6.0, 10.0]), 2, 40.0)
     assert np.all(np.abs(ratio - 1) < 0.12), (ratio, se)

@@ -17,9 +17,7 @@ from .transport import Response
 def box_mesh(half_mm) -> tuple[np.ndarray, np.ndarray]:
     """Closed box centred at the origin, top face at ``z = +half[2]``, outward faces."""
     hx, hy, hz = (float(x) for x in half_mm)
-    v = np.array(
-        [[x, y, z] for z in (-hz, hz) for y in (-hy, hy) for x in (-hx, hx)], dtype=float
-    )
+    v = np.array([[x, y, z] for z in (-hz, hz) for y in (-hy, hy) for x in (-hx, hx)], dtype=float)
     quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
     f = []
     for a, b, c, d in quads:
@@ -32,8 +30,10 @@ def radial_profile(resp: Response, centre_mm, edges_mm, channel: int, top_z: flo
     e = resp.exits
     m = (e.channel == channel) & (np.abs(e.pos[:, 2] - top_z) < 1e-3)
     r = np.linalg.norm(e.pos[m, :2] - np.asarray(centre_mm)[:2], axis=1)
-    n = int((resp.tallies["incident"][channel] > 0) * resp.n_paths / max(
-        1, int(np.count_nonzero(resp.tallies["incident"])))
+    n = int(
+        (resp.tallies["incident"][channel] > 0)
+        * resp.n_paths
+        / max(1, int(np.count_nonzero(resp.tallies["incident"])))
     )
     area = np.pi * (edges_mm[1:] ** 2 - edges_mm[:-1] ** 2)
     s1 = np.histogram(r, edges_mm, weights=e.weight[m])[0]
@@ -70,8 +70,12 @@ def volpath_normal_radiance(
                 "type": "orthographic",
                 "to_world": T().look_at(origin=[0, 0, hz + 10], target=[0, 0, 0], up=[0, 1, 0])
                 @ T().scale([1.0, 1.0, 1.0]),
-                "film": {"type": "hdrfilm", "width": res, "height": res,
-                         "rfilter": {"type": "box"}},
+                "film": {
+                    "type": "hdrfilm",
+                    "width": res,
+                    "height": res,
+                    "rfilter": {"type": "box"},
+                },
                 "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
             },
             "light": {"type": "directional", "direction": [0, 0, -1], "irradiance": 1.0},
@@ -99,8 +103,9 @@ def dipole_ratio(resp: Response, medium: HomogeneousMedium, edges_mm, channel: i
     rc = 0.5 * (edges_mm[1:] + edges_mm[:-1])
     # R_d averaged over each annulus (it is steep): 64-point average in r·dr
     rr = np.linspace(edges_mm[:-1], edges_mm[1:], 65)
-    rd = dipole_Rd(rr, medium.sigma_s_prime_per_mm[channel], medium.sigma_a_per_mm[channel],
-                   medium.eta)
+    rd = dipole_Rd(
+        rr, medium.sigma_s_prime_per_mm[channel], medium.sigma_a_per_mm[channel], medium.eta
+    )
     rd_bin = np.trapz(rd * rr, rr, axis=0) / np.trapz(rr, rr, axis=0)
     t = resp.tallies["entered"][channel]
     return rc, b / (t * rd_bin), se / (t * rd_bin)

@@ -262,8 +262,14 @@ def _walk(
             if ex.any():
                 tri = tm.vertices[tm.faces[f[ex]]]
                 out.append(
-                    (p[ex], f[ex], _barycentric(tri, p[ex]), weight[bi[ex]].copy(),
-                     cos_t[ex], channel[bi[ex]].copy())
+                    (
+                        p[ex],
+                        f[ex],
+                        _barycentric(tri, p[ex]),
+                        weight[bi[ex]].copy(),
+                        cos_t[ex],
+                        channel[bi[ex]].copy(),
+                    )
                 )
             weight[bi[~refl]] = 0.0
         # Russian roulette (unbiased: survivors carry RR_WEIGHT)
@@ -357,8 +363,23 @@ def _jit_ok(tm: TransportMesh) -> bool:
     return transport_drjit.available(tm)
 
 
-def _run(tm, grid, pos0, dir0, inside_dir, face0, power, channels, n_paths, rng, per, progress,
-         cancelled, extra=None, backend="auto") -> Response:
+def _run(
+    tm,
+    grid,
+    pos0,
+    dir0,
+    inside_dir,
+    face0,
+    power,
+    channels,
+    n_paths,
+    rng,
+    per,
+    progress,
+    cancelled,
+    extra=None,
+    backend="auto",
+) -> Response:
     """Enter every path through the face ``face0`` at ``pos0`` with incident direction ``dir0``
     (all (N, 3), N = n_paths × len(channels)), walk, deposit."""
     t0 = time.perf_counter()
@@ -431,7 +452,6 @@ def impulse_response_detailed(
         from scipy.spatial import cKDTree
 
         _, vi = cKDTree(tm.vertices).query(point)
-        vn = np.zeros(3)
         faces_v = np.flatnonzero((tm.faces == vi).any(axis=1))
         vn = (tm.face_normals[faces_v] * tm.face_areas[faces_v, None]).sum(0)
         d = -vn / np.linalg.norm(vn)
@@ -449,9 +469,21 @@ def impulse_response_detailed(
     n_tot = int(n_paths) * len(ch)
     rng = np.random.default_rng([int(rng_seed), 10])
     return _run(
-        tm, grid, np.repeat(hitp[None], n_tot, 0), np.repeat(d[None], n_tot, 0),
-        None, np.full(n_tot, prim[0]), np.ones(3), ch, int(n_paths), rng, per, progress,
-        cancelled, {"entry_face": int(prim[0]), "entry_point_mm": hitp.tolist()}, backend,
+        tm,
+        grid,
+        np.repeat(hitp[None], n_tot, 0),
+        np.repeat(d[None], n_tot, 0),
+        None,
+        np.full(n_tot, prim[0]),
+        np.ones(3),
+        ch,
+        int(n_paths),
+        rng,
+        per,
+        progress,
+        cancelled,
+        {"entry_face": int(prim[0]), "entry_point_mm": hitp.tolist()},
+        backend,
     )
 
 
@@ -545,9 +577,21 @@ def response_to_irradiance_detailed(
         z = np.zeros((tm.n_vertices if per == "vertex" else len(tm.faces), 3))
         return Response(z, z.copy(), {}, None, 0, 0.0, 0, 0)
     return _run(
-        tm, grid, np.concatenate(pos), np.concatenate(dirs), None, np.concatenate(face),
-        power, channels, int(n_paths), rng, per, progress, cancelled,
-        {"incident_power_W": power.tolist()}, backend,
+        tm,
+        grid,
+        np.concatenate(pos),
+        np.concatenate(dirs),
+        None,
+        np.concatenate(face),
+        power,
+        channels,
+        int(n_paths),
+        rng,
+        per,
+        progress,
+        cancelled,
+        {"incident_power_W": power.tolist()},
+        backend,
     )
 
 
@@ -566,5 +610,6 @@ def response_to_irradiance(
     diffuse (cosine-weighted) unless ``direction`` gives one (3,) or one per vertex (V, 3) — a
     projector or a distant light. ``n_paths`` per lit channel.
     """
-    return response_to_irradiance_detailed(mesh, medium, irradiance_per_vertex, n_paths, seed,
-                                           **kw).radiosity
+    return response_to_irradiance_detailed(
+        mesh, medium, irradiance_per_vertex, n_paths, seed, **kw
+    ).radiosity

@@ -49,8 +49,11 @@ def walk(tm, grid, pos, dirs, weight, channel, seed: int):
     eps = dr.opaque(Float, float(tm.eps_mm))
     rr = dr.opaque(Float, RR_WEIGHT)
     idx = dr.arange(mi.UInt64, n)
-    rng = mi.PCG32(size=n, initstate=mi.UInt64(int(seed) * 2654435761 + 12345) + idx * 0,
-                   initseq=idx + mi.UInt64(int(seed) & 0xFFFF) * n)
+    rng = mi.PCG32(
+        size=n,
+        initstate=mi.UInt64(int(seed) * 2654435761 + 12345) + idx * 0,
+        initseq=idx + mi.UInt64(int(seed) & 0xFFFF) * n,
+    )
 
     tb = dr.zeros(Float, n)
     prim = dr.zeros(UInt32, n)
@@ -69,15 +72,34 @@ def walk(tm, grid, pos, dirs, weight, channel, seed: int):
 
     def normal_of(pr):
         return mi.Vector3f(
-            dr.gather(Float, fn, 3 * pr), dr.gather(Float, fn, 3 * pr + 1),
+            dr.gather(Float, fn, 3 * pr),
+            dr.gather(Float, fn, 3 * pr + 1),
             dr.gather(Float, fn, 3 * pr + 2),
         )
 
     def cond(rng, p, d, w, tb, prim, need, active, *rest):
         return active
 
-    def body(rng, p, d, w, tb, prim, need, active, absorbed, lost, paint, rr_k, rr_a, ex_w,
-             ex_cos, ex_p, steps, reals):
+    def body(
+        rng,
+        p,
+        d,
+        w,
+        tb,
+        prim,
+        need,
+        active,
+        absorbed,
+        lost,
+        paint,
+        rr_k,
+        rr_a,
+        ex_w,
+        ex_cos,
+        ex_p,
+        steps,
+        reals,
+    ):
         cast = need & active
         pi = tm.scene.ray_intersect_preliminary(mi.Ray3f(p, d), coherent=False, active=cast)
         tb = dr.select(cast, pi.t, tb)
@@ -138,14 +160,68 @@ def walk(tm, grid, pos, dirs, weight, channel, seed: int):
         over = active & (steps >= MAX_STEPS_PER_PATH)
         lost = dr.select(over, w, lost)
         active &= ~over
-        return (rng, p, d, w, tb, prim, need, active, absorbed, lost, paint, rr_k, rr_a, ex_w,
-                ex_cos, ex_p, steps, reals)
+        return (
+            rng,
+            p,
+            d,
+            w,
+            tb,
+            prim,
+            need,
+            active,
+            absorbed,
+            lost,
+            paint,
+            rr_k,
+            rr_a,
+            ex_w,
+            ex_cos,
+            ex_p,
+            steps,
+            reals,
+        )
 
-    state = (rng, p, d, w, tb, prim, need, active, absorbed, lost, paint, rr_k, rr_a, ex_w,
-             ex_cos, ex_p, steps, reals)
+    state = (
+        rng,
+        p,
+        d,
+        w,
+        tb,
+        prim,
+        need,
+        active,
+        absorbed,
+        lost,
+        paint,
+        rr_k,
+        rr_a,
+        ex_w,
+        ex_cos,
+        ex_p,
+        steps,
+        reals,
+    )
     state = dr.while_loop(state, cond, body)
-    (_, _, _, _, _, prim, _, _, absorbed, lost, paint, rr_k, rr_a, ex_w, ex_cos, ex_p, steps,
-     reals) = state
+    (
+        _,
+        _,
+        _,
+        _,
+        _,
+        prim,
+        _,
+        _,
+        absorbed,
+        lost,
+        paint,
+        rr_k,
+        rr_a,
+        ex_w,
+        ex_cos,
+        ex_p,
+        steps,
+        reals,
+    ) = state
     dr.eval(prim, absorbed, lost, paint, rr_k, rr_a, ex_w, ex_cos, ex_p, steps, reals)
     dr.sync_thread()
     chn = np.asarray(channel, np.int64)
@@ -161,7 +237,11 @@ def walk(tm, grid, pos, dirs, weight, channel, seed: int):
     pe = np.array(ex_p, np.float64).reshape(3, -1).T[m]  # drjit gives (3, n)
     fe = np.array(prim, np.int64)[m]
     exits = Exits(
-        pe, fe, _barycentric(tm.vertices[tm.faces[fe]], pe), np_w[m],
-        np.array(ex_cos, np.float64)[m], chn[m],
+        pe,
+        fe,
+        _barycentric(tm.vertices[tm.faces[fe]], pe),
+        np_w[m],
+        np.array(ex_cos, np.float64)[m],
+        chn[m],
     )
     return exits, tal, int(np.array(steps, np.int64).sum()), int(np.array(reals).sum())
