@@ -1,0 +1,296 @@
+"""The synthetic path of thesis §7.3: the hierarchical model's parameters from a given R_d.
+
+- Global (§7.3.2): F_ij ≈ A_i / 3 · R_d(|v_i − v_j|) (hat ψ_i integrates to A_i / 3, its dual
+  ψ̃_j to 1), diagonal set to zero (F⁰, §7.2.3), thresholded to a sparse matrix (§7.8.2):
+  per output vertex the smallest entries are dropped while their sum stays below
+  ``drop_fraction`` of that vertex's total, so the dropped energy is bounded for any
+  irradiance ≥ 0 (not a fixed absolute threshold, which would bias dim channels).
+- Local (§7.3.1): K(u,v)(s,t) = A R_d(x_c, x_c'); we integrate over the source texel's
+  footprint with ``supersample``² points instead of one centre sample (the thesis' point
+  sample errs by several % at the peak when a texel is not ≪ 1/σ'_t), then subtract the
+  global part (§7.2.3).
+- Blending weights from the 9×9 ring, modulation T_ρ = 1 (a homogeneous R_d has no detail).
+
+``_dipole_Rd`` is a private stand-in for ``engine.rigs.translucency.dipole.dipole_Rd``
+(written in parallel; same signature) — TODO: replace it by that function once it lands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .hierarchy import (
+    F0Lookup,
+    HierarchicalBSSRDF,
+    corrected_kernels,
+    dual_weights,
+    fit_blending_weights,
+)
+from .mesh_prep import PreparedMesh
+
+RdFunction = Callable[[np.ndarray], np.ndarray]  # r (...) mm -> R_d (..., 3) 1/mm²
+
+
+def _dipole_Rd(r, sigma_s_prime, sigma_a, eta):
+    """Jensen et al. 2001 dipole diffuse reflectance R_d(r) (thesis §2.4.5, fig. 2.10), 1/mm².
+
+    STAND-IN: to be replaced by ``engine.rigs.translucency.dipole.dipole_Rd`` (same signature:
+    ``r`` in mm (...), coefficients per mm broadcast over the last axis of 3 channels)."""
+    r = np.asarray(r, float)[..., None]
+    ssp = np.asarray(sigma_s_prime, float)
+    sa = np.asarray(sigma_a, float)
+    st = sa + ssp
+    alpha = ssp / st
+    str_ = np.sqrt(3.0 * sa * st)
+    fdr = -1.440 / eta**2 + 0.710 / eta + 0.668 + 0.0636 * eta
+    a = (1.0 + fdr) / (1.0 - fdr)
+    zr = 1.0 / st
+    zv = zr * (1.0 + 4.0 / 3.0 * a)
+    dr = np.sqrt(r * r + zr * zr)
+    dv = np.sqrt(r * r + zv * zv)
+    return (
+        alpha
+        / (4.0 * np.pi)
+        * (
+            zr * (1.0 + str_ * dr) * np.exp(-str_ * dr) / dr**3
+            + zv * (1.0 + str_ * dv) * np.exp(-str_ * dv) / dv**3
+        )
+    )
+
+
+def near_field_throughput(
+    prep: PreparedMesh, rd: RdFunction, near_edges: float = 8.0, subdivisions: int = 4
+) -> list:
+    """F_ij = ∫ ψ_i(y) R_d(|v_j − y|) dy for pairs closer than ``near_edges`` mean edges,
+    by an m²-subtriangle centroid rule over the fan of i: three (V_out j, V_in i) COO matrices.
+
+    Why: the thesis' A_i/3 · R_d(v_i, v_j) samples a convex R_d at the vertices; with the
+    output hat-interpolated, that overestimates the near field by 1.5 (h/r)² (measured: +1.3 …
+    +2.7 % on the whole known answer at edge ≈ 2 texels). The one-sided integral is what an
+    interpolated output of a smooth irradiance needs; far away it equals the thesis' value.
+    Measured, it does *not* help inside the two-level model (the fan of a neighbour i holds
+    the peak at v_j, which the 7×7 correction then removes only inside the window): known
+    answer rms +0.9/2.3/4.4 % vs 1.5/2.1/2.8 % without it, so it is off by default."""
+    import scipy.sparse as sp
+
+    v, f = prep.vertices, prep.faces
+    m = int(subdivisions)
+    uu, vv = [], []
+    for a in range(m):
+        for b in range(m - a):
+            uu.append((a + 1 / 3) / m)
+            vv.append((b + 1 / 3) / m)
+            if a + b < m - 1:
+                uu.append((a + 2 / 3) / m)
+                vv.append((b + 2 / 3) / m)
+    bu, bv = np.array(uu), np.array(vv)
+    bary = np.stack([1 - bu - bv, bu, bv], 1)  # (Q, 3)
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
+    edge = float(np.mean(np.linalg.norm(p1 - p0, axis=1)))
+    cen = (p0 + p1 + p2) / 3.0
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(cen).query_ball_point(v, near_edges * edge)
+    jf = np.repeat(np.arange(len(v)), [len(p) for p in pairs])
+    ff = np.concatenate([np.asarray(p, np.int64) for p in pairs])
+    rows, cols, vals = [], [], []
+    for a in range(0, len(jf), 20000):
+        j, t = jf[a : a + 20000], ff[a : a + 20000]
+        q = np.einsum("qk,pkd->pqd", bary, v[f[t]])  # (P, Q, 3)
+        r = rd(np.linalg.norm(q - v[j][:, None, :], axis=2))  # (P, Q, 3)
+        c = np.einsum("qk,pqc->pkc", bary, r) * (area[t] / len(bary))[:, None, None]
+        rows.append(np.repeat(j, 3))
+        cols.append(f[t].ravel())
+        vals.append(c.reshape(-1, 3))
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    n = len(v)
+    return [sp.coo_matrix((vals[:, c], (rows, cols)), shape=(n, n)) for c in range(3)]
+
+
+def global_matrix(
+    prep: PreparedMesh,
+    rd: RdFunction,
+    drop_fraction: float = 1e-3,
+    chunk: int = 256,
+    near_edges: float = 0.0,
+    subdivisions: int = 4,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Sparse F⁰ of §7.3.2 (zero diagonal) as CSR over the input vertex: (indptr, indices,
+    data (nnz, 3) float32, info). Pairs closer than ``near_edges`` mean edges use
+    :func:`near_field_throughput`; ``near_edges = 0`` gives the thesis' point formula."""
+    import scipy.sparse as sp
+
+    v = prep.vertices
+    nv = len(v)
+    coef = prep.fan_area / 3.0
+    near = near_vals = None
+    if near_edges > 0:
+        near_vals = near_field_throughput(prep, rd, near_edges, subdivisions)
+        near = (abs(near_vals[0]) + abs(near_vals[1]) + abs(near_vals[2])).tocsr()
+        near.data[:] = 1.0
+        near_vals = [m.tocsr() for m in near_vals]
+    rows_out, cols_in, vals = [], [], []
+    dropped = np.zeros(3)
+    total = np.zeros(3)
+    for j0 in range(0, nv, chunk):
+        j = np.arange(j0, min(j0 + chunk, nv))
+        dist = np.linalg.norm(v[j, None, :] - v[None, :, :], axis=2)
+        f = rd(dist) * coef[None, :, None]  # (chunk, V_in, 3) = F[i, j] for output j
+        if near is not None:
+            jj, ii = np.nonzero(near[j0 : j0 + len(j)].toarray())
+            f[jj, ii] = np.stack([m.tocsr()[j[jj], ii].A1 for m in near_vals], 1)
+        f[np.arange(len(j)), j] = 0.0
+        rowsum = f.sum(axis=1)  # (chunk, 3)
+        keep = np.zeros(f.shape[:2], bool)
+        for c in range(3):
+            srt = np.sort(f[:, :, c], axis=1)
+            cum = np.cumsum(srt, axis=1)
+            n_drop = (cum < drop_fraction * rowsum[:, c : c + 1]).sum(axis=1)
+            thr = srt[np.arange(len(j)), np.maximum(n_drop - 1, 0)]
+            keep |= (f[:, :, c] > thr[:, None]) | (n_drop[:, None] == 0)
+        keep[np.arange(len(j)), j] = False
+        jj, ii = np.nonzero(keep)
+        rows_out.append(j[jj])
+        cols_in.append(ii)
+        vals.append(f[jj, ii])
+        total += rowsum.sum(axis=0)
+        dropped += rowsum.sum(axis=0) - f[jj, ii].sum(axis=0)
+    j = np.concatenate(rows_out)
+    i = np.concatenate(cols_in)
+    data = np.concatenate(vals)
+    # CSR over the input vertex i, sorted column indices
+    order = np.lexsort((j, i))
+    i, j, data = i[order], j[order], data[order]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=nv))]).astype(np.int64)
+    _ = sp  # CSR layout built by hand: one pattern for the three channels
+    info = {
+        "nnz": int(len(i)),
+        "density": float(len(i) / nv**2),
+        "dropped_energy_fraction": (dropped / np.maximum(total, 1e-300)).tolist(),
+        "drop_fraction": float(drop_fraction),
+    }
+    return indptr, j.astype(np.int64), data.astype(np.float32), info
+
+
+def texel_jacobians(prep: PreparedMesh) -> np.ndarray:
+    """(Ne, 3, 2) mm per texel step (column, row) of the face under each extended texel."""
+    at = prep.atlas
+    n = at.size
+    x = at.uv[:, 0] * n - 0.5
+    y = (1.0 - at.uv[:, 1]) * n - 0.5
+    f = at.faces
+    e = np.stack(
+        [at.vertices[f[:, 1]] - at.vertices[f[:, 0]], at.vertices[f[:, 2]] - at.vertices[f[:, 0]]],
+        2,
+    )
+    p = np.stack(
+        [
+            np.stack([x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]]], 1),
+            np.stack([y[f[:, 1]] - y[f[:, 0]], y[f[:, 2]] - y[f[:, 0]]], 1),
+        ],
+        1,
+    )  # (F, 2, 2): rows (x, y), columns (edge 1, edge 2)
+    det = p[:, 0, 0] * p[:, 1, 1] - p[:, 0, 1] * p[:, 1, 0]
+    det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+    inv = (
+        np.stack(
+            [np.stack([p[:, 1, 1], -p[:, 0, 1]], 1), np.stack([-p[:, 1, 0], p[:, 0, 0]], 1)], 1
+        )
+        / det[:, None, None]
+    )
+    jac = np.einsum("fak,fkb->fab", e, inv)  # (F, 3, 2)
+    return jac[prep.ext_face]
+
+
+def texel_response(prep: PreparedMesh, rd: RdFunction, supersample: int = 3) -> Callable:
+    """``(o, s) -> (P, 3)``: ∫ over texel s's footprint of R_d(|x_o − y|) dy, the correct
+    radiosity at core texel o per unit irradiance on s (§7.3.1, with supersampling)."""
+    jac = texel_jacobians(prep)
+    m = int(supersample)
+    t = (np.arange(m) + 0.5) / m - 0.5
+    sub = np.stack(np.meshgrid(t, t, indexing="xy"), -1).reshape(-1, 2)  # (m², (dx, dy))
+    pts, area = prep.ext_point, prep.ext_area
+
+    def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
+        acc = np.zeros((len(o), 3))
+        base = pts[s] - pts[o]
+        for dx, dy in sub:
+            y = base + jac[s, :, 0] * dx + jac[s, :, 1] * dy
+            acc += rd(np.linalg.norm(y, axis=1))
+        return acc * (area[s] / len(sub))[:, None]
+
+    return response
+
+
+def synthetic_model(
+    prep: PreparedMesh,
+    rd: RdFunction,
+    *,
+    eta: float = 1.3,
+    drop_fraction: float = 1e-3,
+    supersample: int = 3,
+    dual_method: str = "lumped",
+    near_edges: float = 0.0,
+) -> HierarchicalBSSRDF:
+    """All model parameters of §7.3 from ``rd(r_mm) -> (…, 3)`` (e.g. the dipole)."""
+    indptr, indices, data, ginfo = global_matrix(prep, rd, drop_fraction, near_edges=near_edges)
+    nv, nc = prep.n_vertices, prep.n_core
+    lookup = F0Lookup(indptr, indices, data.astype(np.float64), nv)
+    T_rho = np.ones((nc, 3))
+    T_vertex = np.ones((nv, 3))
+    resp = texel_response(prep, rd, supersample)
+    dual = dual_weights(prep, dual_method)
+    w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
+    k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
+    return HierarchicalBSSRDF(
+        prep=prep,
+        F0_indptr=indptr,
+        F0_indices=indices,
+        F0_data=data,
+        kernels=k,
+        w=w,
+        T_rho=T_rho.astype(np.float32),
+        T_vertex=T_vertex.astype(np.float32),
+        eta=eta,
+        dual_method=dual_method,
+        info={"source": "synthetic (thesis §7.3)", "global": ginfo, "blending": winfo},
+    )
+
+
+def direct_radiosity(
+    prep: PreparedMesh,
+    rd: RdFunction,
+    irradiance: Callable[[np.ndarray], np.ndarray],
+    points: np.ndarray,
+    subdivisions: int = 12,
+) -> np.ndarray:
+    """The known answer B(x_o) = ∫_A R_d(|x_o − y|) E(y) dy (eq. 7.3) over the prepared
+    mesh, by a centroid rule on ``subdivisions``² sub-triangles per face; ``irradiance(y)``
+    -> (n, 3) is evaluated at the quadrature points (independent of the atlas)."""
+    v, f = prep.vertices, prep.faces
+    m = int(subdivisions)
+    uu, vv = [], []
+    for a in range(m):
+        for b in range(m - a):
+            uu.append((a + 1 / 3) / m)
+            vv.append((b + 1 / 3) / m)
+            if a + b < m - 1:
+                uu.append((a + 2 / 3) / m)
+                vv.append((b + 2 / 3) / m)
+    bu, bv = np.array(uu), np.array(vv)
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    q = (
+        p0[:, None]
+        + bu[None, :, None] * (p1 - p0)[:, None]
+        + bv[None, :, None] * (p2 - p0)[:, None]
+    )
+    area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
+    q = q.reshape(-1, 3)
+    we = irradiance(q) * np.repeat(area / len(bu), len(bu))[:, None]
+    out = np.zeros((len(points), 3))
+    for k, x in enumerate(np.asarray(points, float)):
+        out[k] = (rd(np.linalg.norm(q - x, axis=1)) * we).sum(axis=0)
+    return out
