@@ -260,7 +260,9 @@ def fit_blending_weights(
             ata[:, k, m] = _sum_by(s_idx, design[:, k] * design[:, m], nc)
     # the ridge is relative to the typical (median) normal-equation scale, not to the
     # texel's own: a texel whose ring barely sees a hat would otherwise get a huge w
-    scale = np.median(np.trace(ata, axis1=1, axis2=2), axis=0)  # (3,)
+    tr = np.trace(ata, axis1=1, axis2=2)
+    scale = np.maximum(np.median(tr, axis=0), tr.mean(axis=0))  # (3,)
+    scale = np.where(scale > 0, scale, 1.0)
     reg = ata + (ridge * scale + 1e-30)[None, None, None, :] * np.eye(3)[None, :, :, None]
     w = np.linalg.solve(np.moveaxis(reg, 3, 1), np.moveaxis(atb, 2, 1)[..., None])[..., 0]
     w = np.moveaxis(w, 1, 2)  # (nc, k, channel)

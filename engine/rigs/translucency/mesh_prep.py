@@ -93,7 +93,7 @@ def icosphere(radius_mm: float, subdivisions: int) -> tuple[np.ndarray, np.ndarr
     for _ in range(subdivisions):
         cache: dict[tuple[int, int], int] = {}
 
-        def mid(a: int, b: int) -> int:
+        def mid(a: int, b: int, cache: dict = cache) -> int:
             key = (min(a, b), max(a, b))
             if key not in cache:
                 m = verts[a] + verts[b]
