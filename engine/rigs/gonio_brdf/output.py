@@ -471,28 +471,37 @@ def write_output_figures(
     input_profile: str | Path | None = None,
     chart_xyz: np.ndarray | None = None,
     printer_profile_path: str | Path | None = None,
+    mask: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """§5.5 output of one XYZ (H, W, 3) rendering: sRGB, Display P3, soft proof, gamut
-    warning image and the gamut plot as PNG files under ``out_dir``, with the numbers."""
+    warning image and the gamut plot as PNG files under ``out_dir``, with the numbers.
+
+    ``mask`` (H, W): the pixels the fractions count (the object's; a black background is
+    outside every printer's gamut, whose black is not L* = 0); default every pixel."""
     out_dir = Path(out_dir)
     xyz = np.asarray(xyz_d50, dtype=float)
     if xyz.ndim != 3 or xyz.shape[2] != 3:
         raise BadInput(f"XYZ rendering: expected shape (H, W, 3), got {xyz.shape}")
+    sel = np.ones(xyz.shape[:2], bool) if mask is None else np.asarray(mask, bool)
+    if sel.shape != xyz.shape[:2]:
+        raise BadInput(f"XYZ rendering: mask is {sel.shape}, the image {xyz.shape[:2]}")
     files: dict[str, str] = {}
-    numbers: dict[str, Any] = {"exposure": float(exposure)}
+    numbers: dict[str, Any] = {"exposure": float(exposure), "pixels_counted": int(sel.sum())}
     for target in TARGETS:
         rgb = display_rgb(xyz, target, "relative", exposure)
         files[target] = str(write_png(out_dir / f"render_{target}.png", _quantise(rgb)))
-        numbers[f"{target}_out_of_gamut_fraction"] = float((rgb < -1e-6).any(axis=-1).mean())
-        numbers[f"{target}_clipped_high_fraction"] = float((rgb > 1 + 1e-6).any(axis=-1).mean())
+        numbers[f"{target}_out_of_gamut_fraction"] = float((rgb < -1e-6).any(axis=-1)[sel].mean())
+        numbers[f"{target}_clipped_high_fraction"] = float(
+            (rgb > 1 + 1e-6).any(axis=-1)[sel].mean()
+        )
     prn = printer_profile(printer_profile_path)
     proof, frac = soft_proof(xyz, prn, exposure=exposure)
     files["soft_proof"] = str(write_png(out_dir / "soft_proof_cmyk.png", proof))
-    mask = out_of_printer_gamut(xyz, prn, exposure)
+    oog = out_of_printer_gamut(xyz, prn, exposure)
     warn = proof.copy()
-    warn[mask] = (255, 0, 255)
+    warn[oog] = (255, 0, 255)
     files["gamut_warning"] = str(write_png(out_dir / "soft_proof_gamut_warning.png", warn))
-    numbers["printer_out_of_gamut_fraction"] = frac
+    numbers["printer_out_of_gamut_fraction"] = frac if mask is None else float(oog[sel].mean())
     plot = gamut_plot(
         out_dir / "gamut_plot.png",
         camera_rgb_to_xyz,

@@ -380,7 +380,14 @@ def validate_model(capture, model_dir: Path, progress) -> dict:
             img = images_read_exr(vdir / f"model_{prim}_{first}.exr")
             d = rig["light"]["distance_mm"]
             white_y = 1.0 / (math.pi * d * d)
-            out["output"] = output.write_output_figures(img / white_y, vdir)
+            colour_info = load_colour(model_dir)["paths"].get("cheung2004_3x3", {})
+            matrix = colour_info.get("matrix")
+            out["output"] = output.write_output_figures(
+                img / white_y,
+                vdir,
+                camera_rgb_to_xyz=None if matrix is None else np.asarray(matrix, float),
+                mask=img[..., 1] / white_y > 0.01,  # the object's lit pixels
+            )
     except ImportError:
         out["output"] = {"skipped": "output.py missing"}
     fv = model_dir / "fit_views.json"
