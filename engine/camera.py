@@ -84,6 +84,11 @@ class CameraModel:
             x = x ** (1 / 2.2) * self.dn_max
         return np.clip(np.round(x), 0, self.dn_max)
 
+    def to_dn(self, electrons: np.ndarray) -> np.ndarray:
+        """The response and quantisation: electrons → DN (no noise; the inverse of
+        :meth:`to_electrons` up to rounding)."""
+        return self._to_dn(np.asarray(electrons, float))
+
     def to_electrons(self, dn: np.ndarray) -> np.ndarray:
         """Inverse response: electrons from DN (the merge's ``r⁻¹``)."""
         dn = np.asarray(dn, float)

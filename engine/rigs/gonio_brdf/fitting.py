@@ -82,7 +82,7 @@ def icc_path(dn, times, calib, rates, xyz, names, model_dir: Path) -> cp.ColourP
     t_best = float(times[best])
     device = rates * t_best  # corrected to the centre's irradiance, in device units
     # the profile's device values carry the response: back to DN fractions
-    dev01 = cam._to_dn(device * cam.full_well_e) / cam.dn_max  # noqa: SLF001 (same response)
+    dev01 = cam.to_dn(device * cam.full_well_e) / cam.dn_max  # the same response
     profile = icc.build_input_profile(dev01, xyz, names, model_dir / "camera_input.icc")
     icc.check_input_profile(profile)
 
@@ -90,7 +90,7 @@ def icc_path(dn, times, calib, rates, xyz, names, model_dir: Path) -> cp.ColourP
         r = np.asarray(r, float)
         d = r * t_best
         s = np.maximum(d.max(axis=-1, keepdims=True), 1.0)
-        dev = cam._to_dn(d / s * cam.full_well_e) / cam.dn_max  # noqa: SLF001
+        dev = cam.to_dn(d / s * cam.full_well_e) / cam.dn_max
         return np.asarray(icc.device_to_pcs_xyz(profile, dev)) * s
 
     return cp.ColourPath(
