@@ -31,17 +31,17 @@ from blender_helpers import ROOT, Checks, check, needs_bpy, phase_dirs, run_phas
 PACKAGE = "acquisition_lab"
 # Measured (bpy 5.0.1, 2 cores): see docs/translucency-blender.md. Each bound = measured value
 # plus a margin for Cycles noise / Blender versions, stated beside it.
-# Fit residual (energy-weighted rel. rms of the radial profile): measured 0.038 / 0.028 / 0.022
+# Fit residual (energy-weighted rel. rms of the radial profile): measured 0.042 / 0.030 / 0.021
 # (R/G/B); the bound leaves room for a different xatlas layout changing the impulse bins.
-FIT_REL_RMS_BOUND = 0.05
+FIT_REL_RMS_BOUND = 0.055
 # Emission material vs the engine's relight per pixel: measured mean 7.8e-5 (float32 image and
 # Cycles' bilinear lookup vs ours); deterministic, so a tight bound: 1e-3.
 EMISSION_MEAN_REL_BOUND = 1e-3
-# Principled random-walk SSS vs the relit model: measured mean relative error 0.49 (R 0.38,
-# G 0.46, B 0.62) over 1454 lit pixels, median SSS/model 1.3-1.7 on the lit side, dimmer
-# beyond the terminator: the fitted diffusion profile is not what Cycles' walk produces on a
-# 15 mm sphere (docs/translucency-blender.md). 64 spp noise is a few %; bound 0.6.
-SSS_MEAN_REL_BOUND = 0.6
+# Principled random-walk SSS vs the relit model: measured mean relative error 0.35 (R 0.30,
+# G 0.34, B 0.41) over 1454 lit pixels, median SSS/model 1.18 — brighter on the lit side,
+# dimmer beyond the terminator (docs/translucency-blender.md). 64 spp noise: a few %; bound
+# 0.45 = measured + ~25 %.
+SSS_MEAN_REL_BOUND = 0.45
 
 
 if "pytest" in sys.modules:

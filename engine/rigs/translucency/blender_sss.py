@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dipole import dipole_Rd
+from .dipole import dipole_Rd, total_diffuse_reflectance
 from .hierarchy import HierarchicalBSSRDF
 from .relight import DirectionalLight, PointLight, illumination_map, relight
 
@@ -155,10 +155,14 @@ def rw_profile(r_mm: np.ndarray, base, radius_mm, eta: float = RW_BOUNDARY_ETA) 
     ``eta`` is the boundary the walk sees, not the model's η: Cycles' RANDOM_WALK enters by a
     cosine-sampled direction and leaves at the first surface hit (no internal Fresnel
     reflection), an index-matched boundary, and its albedo remap is calibrated for that (the
-    walk's total albedo ≈ Base Color). With the model's η = 1.3 instead the fit picks a base
-    colour whose Cycles render is ~1.7× too bright (measured)."""
+    walk's total albedo ≈ Base Color). The dipole supplies the *shape*; it is rescaled so that
+    ∫R 2πr dr = Base Color, as the remap makes the walk do (the dipole's own total for that α
+    is higher). With the model's η = 1.3 and no rescaling the Cycles render came out ~1.7×
+    too bright (measured)."""
     ssp, sa = rw_medium(base, radius_mm)
-    return dipole_Rd(np.asarray(r_mm, float)[..., None], ssp, sa, eta)
+    shape = dipole_Rd(np.asarray(r_mm, float)[..., None], ssp, sa, eta)
+    total = total_diffuse_reflectance(ssp / (ssp + sa), eta)
+    return shape * (np.clip(np.asarray(base, float), 0.0, 1.0) / total)
 
 
 @dataclass(frozen=True)
