@@ -367,7 +367,7 @@ def _trace_view(geo: Geometry, cam: PinholeCamera, supersample: int):
     n = (geo.vertex_normals[geo.faces[prim]] * bary[:, :, None]).sum(1)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     cos = np.clip(-(n * d).sum(1), 0.0, 1.0)
-    return hit, prim, bary, cos
+    return hit, prim, bary, cos, t
 
 
 def _box(a: np.ndarray, h: int, w: int, q: int) -> np.ndarray:
@@ -436,7 +436,7 @@ def render_laser_images(
     traced = []
     for c in cameras:
         cam = _camera(c)
-        hit, prim, bary, cos = _trace_view(geo, cam, q)
+        hit, prim, bary, cos, _ = _trace_view(geo, cam, q)
         ft = exit_transmittance(cos, eta, fresnel) * hit
         interp = (b[geo.faces[prim]] * bary[:, :, None]).sum(1)
         h, w = cam.height, cam.width
@@ -463,7 +463,11 @@ def render_laser_images(
             if camera_model is None:
                 view["registration"] = np.repeat(reg[..., None], 3, axis=-1)
             else:
-                s = 0.5 * camera_model.full_well_e / max(float(reg.max()) * min(exposure_times), 1e-300)
+                s = (
+                    0.5
+                    * camera_model.full_well_e
+                    / max(float(reg.max()) * min(exposure_times), 1e-300)
+                )
                 r3 = np.repeat(reg[..., None], 3, axis=-1)
                 view["registration"], _ = _camera_pipeline(
                     r3, camera_model, exposure_times, rng, s, dark_dn
@@ -481,9 +485,8 @@ class ViewMapping:
 
     vertex: np.ndarray  # (n,) visible vertex indices
     flat: np.ndarray  # (n, 4) flat pixel indices r0c0, r0c1, r1c0, r1c1
-    bw: np.ndarray  # (n, 4) bilinear weights
-    weight: np.ndarray  # (n,) cos θ_o
-    to_radiosity: np.ndarray  # (n,) π / F_t,o
+    fac: np.ndarray  # (n, 4) bilinear weights × π / F_t,o of each footprint pixel
+    weight: np.ndarray  # (n,) cos θ_o at the vertex
     pixel: np.ndarray  # (n, 2) (x = col, y = row)
     shape: tuple[int, int]
 
@@ -502,8 +505,17 @@ def prepare_views(
     eta: float = 1.3,
     fresnel: str = "schlick",
     min_cos: float = 0.2,
+    depth_tol_mm: float | None = None,
 ) -> list[ViewMapping]:
-    """The per-view precomputation of §7.5: projections, visibility, weights, Fresnel."""
+    """The per-view precomputation of §7.5: projections, visibility, weights, Fresnel.
+
+    A vertex is used in a view when it is in front of the camera, faces it (``cos θ_o ≥
+    min_cos``), its bilinear footprint lies inside the image, the ray to it is not blocked
+    (first hit within 0.1 % of its distance) and each of the footprint's four pixel rays first
+    hits the surface within ``depth_tol_mm`` (default two median edges) of the vertex's
+    distance (no footprint straddles a depth discontinuity). One ray cast per vertex and per
+    pixel, once per view.
+    """
     geo = _geo(vertices, faces)
     out = []
     for c in cameras:
@@ -520,11 +532,20 @@ def prepare_views(
         r0, c0 = np.floor(fr).astype(np.intp), np.floor(fc).astype(np.intp)
         ar, ac = fr - r0, fc - c0
         flat = np.stack([r0 * w + c0, r0 * w + c0 + 1, (r0 + 1) * w + c0, (r0 + 1) * w + c0 + 1], 1)
+        # depth discontinuities: every pixel of the footprint must see the vertex's surface
+        # (its first hit within ``depth_tol_mm`` of the vertex's distance), not an occluder's
+        # edge or the background behind a silhouette
+        _, _, _, pcos, dist = _trace_view(geo, cam, 1)
+        vd = np.linalg.norm(geo.vertices[idx] - cam.position, axis=1)
+        tol = 2.0 * geo.edge_mm if depth_tol_mm is None else float(depth_tol_mm)
+        same = (np.abs(dist[flat] - vd[:, None]) <= tol).all(axis=1)
+        idx, flat, ar, ac = idx[same], flat[same], ar[same], ac[same]
         bw = np.stack([(1 - ar) * (1 - ac), (1 - ar) * ac, ar * (1 - ac), ar * ac], 1)
-        ft = exit_transmittance(cos[idx], eta, fresnel)
-        out.append(
-            ViewMapping(idx, flat, bw, cos[idx], math.pi / ft, pix[idx], (h, w))
-        )
+        # eq. 7.2 inverted per pixel (the Fresnel term precomputed per pixel, §7.5): the
+        # bilinear weights times π / F_t,o at each footprint pixel's own viewing angle
+        ft_pix = exit_transmittance(pcos, eta, fresnel)
+        fac = bw * (math.pi / np.maximum(ft_pix[flat], 1e-6))
+        out.append(ViewMapping(idx, flat, fac, cos[idx], pix[idx], (h, w)))
     return out
 
 
@@ -565,10 +586,14 @@ def resample_to_vertices(
         raise BadInput(f"resample: {len(images)} images for {len(mapping)} cameras")
     nv = len(vertices.vertices) if isinstance(vertices, Geometry) else None
     if nv is None:
-        nv = len(vertices) if vertices is not None else 1 + max(int(m.vertex.max(initial=-1)) for m in mapping)
+        nv = (
+            len(vertices)
+            if vertices is not None
+            else 1 + max(int(m.vertex.max(initial=-1)) for m in mapping)
+        )
     num = np.zeros((nv, 3))
     den = np.zeros((nv, 3))
-    for img, m in zip(images, mapping):
+    for img, m in zip(images, mapping, strict=True):
         hdr, valid = _as_view(img)
         h, w = m.shape
         flat_img = hdr.reshape(h * w, 3)
@@ -579,7 +604,7 @@ def resample_to_vertices(
             vv = np.asarray(valid).reshape(h * w, -1)
             good = vv[m.flat].all(axis=1)  # (n, 1 or 3)
             good = np.broadcast_to(good, (len(m.vertex), 3))
-        est = np.einsum("nkc,nk->nc", np.nan_to_num(vals), m.bw) * m.to_radiosity[:, None]
+        est = np.einsum("nkc,nk->nc", np.nan_to_num(vals), m.fac)
         wgt = good * m.weight[:, None]
         num[m.vertex] += wgt * est  # vertex indices are unique within one view
         den[m.vertex] += wgt
@@ -617,8 +642,10 @@ def find_spot(
     from scipy.ndimage import label
 
     geo = _geo(vertices, faces)
+    if len(images) != len(cameras):
+        raise BadInput(f"find_spot: {len(images)} images for {len(cameras)} cameras")
     per_view = []
-    for k, (img, c) in enumerate(zip(images, cameras)):
+    for k, (img, c) in enumerate(zip(images, cameras, strict=True)):
         cam = _camera(c)
         hdr, valid = _as_view(img)
         lum = np.nan_to_num(hdr).sum(axis=-1)
@@ -645,7 +672,13 @@ def find_spot(
         fn = np.cross(tri[0, 1] - tri[0, 0], tri[0, 2] - tri[0, 0])
         cos = float(abs(fn @ d[0]) / np.linalg.norm(fn))
         per_view.append(
-            {"view": k, "pixel": px.tolist(), "peak": peak, "point_mm": p.tolist(), "_w": peak * cos}
+            {
+                "view": k,
+                "pixel": px.tolist(),
+                "peak": peak,
+                "point_mm": p.tolist(),
+                "_w": peak * cos,
+            }
         )
     if not per_view:
         return None
@@ -655,7 +688,7 @@ def find_spot(
     # keep the views whose hit lies within ``consensus_mm`` of the strongest view's hit
     tol = 2.0 * geo.edge_mm if consensus_mm is None else float(consensus_mm)
     agree = np.linalg.norm(pts - pts[int(np.argmax(w))], axis=1) <= tol
-    for v, a in zip(per_view, agree):
+    for v, a in zip(per_view, agree, strict=True):
         v["used"] = bool(a)
     w = np.where(agree, w, 0.0)
     mean = (w[:, None] * pts).sum(0) / w.sum()
