@@ -214,3 +214,27 @@ def test_occluded_vertices_are_nan():
     assert seen[: len(v)][near[:, 0] / 10.0 > 0.5].mean() > 0.9  # the near front is seen
     assert np.allclose(r[seen], 1.0, rtol=0.02)  # constant field: measured max error 1e-6
     assert np.isnan(r[: len(v)][near[:, 0] < -1.0]).all()  # back faces
+
+
+def test_spot_patch_texel_neighbourhood(cams):
+    """7×7 texels around the spot of a sharp synthetic field (atlas of the same sphere)."""
+    from engine.rigs.translucency.mesh_prep import prepare_mesh
+
+    v, f = icosphere(RADIUS, 4)
+    prep = prepare_mesh(v, f, target_vertices=len(v))  # ~1.5 s (xatlas)
+    geo = C.geometry(prep.vertices, prep.faces)
+    p0, _ = _facing_point(geo, cams[0], 0.0, 0)
+    b = np.exp(-np.linalg.norm(geo.vertices - p0, axis=1) / 3.0)[:, None] * [1.0, 0.7, 0.4]
+    imgs = C.render_laser_images(geo, None, b, cams, None, [1.0], None, registration=False)
+    spot = C.find_spot(imgs, cams, geo)
+    patch = C.spot_patch(imgs, cams, prep, spot)
+    assert patch["values"].shape == (7, 7, 3)
+    assert patch["distance_mm"][3, 3] < prep.texel_mm  # measured 0.28 mm (texel 0.65 mm)
+    ext = prep.ext_index_image
+    r0, c0 = patch["texel"]
+    idx = ext[r0 - 3 : r0 + 4, c0 - 3 : c0 + 4]
+    ok = (idx >= 0) & np.isfinite(patch["values"]).all(axis=-1)
+    assert ok.sum() >= 40  # measured 49 of 49
+    e = idx[ok]
+    truth = (b[prep.faces[prep.ext_face[e]]] * prep.ext_bary[e][:, :, None]).sum(axis=1)
+    assert _rel_rms(patch["values"][ok], truth) < 0.02  # measured 0.0046

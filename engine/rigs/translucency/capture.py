@@ -489,10 +489,12 @@ class ViewMapping:
     weight: np.ndarray  # (n,) cos θ_o at the vertex
     pixel: np.ndarray  # (n, 2) (x = col, y = row)
     shape: tuple[int, int]
+    n_points: int  # the vertices (or points) the mapping was made for
 
 
-def _visible(geo: Geometry, cam: PinholeCamera, idx: np.ndarray) -> np.ndarray:
-    v = geo.vertices[idx]
+def _visible(geo: Geometry, cam: PinholeCamera, v: np.ndarray) -> np.ndarray:
+    if len(v) == 0:
+        return np.zeros(0, bool)
     d = v - cam.position
     t, _ = cast_rays(geo.mi, geo.scene, np.broadcast_to(cam.position, d.shape), d)
     return t >= 1.0 - VISIBILITY_REL_EPS
@@ -506,6 +508,8 @@ def prepare_views(
     fresnel: str = "schlick",
     min_cos: float = 0.2,
     depth_tol_mm: float | None = None,
+    points: np.ndarray | None = None,
+    normals: np.ndarray | None = None,
 ) -> list[ViewMapping]:
     """The per-view precomputation of §7.5: projections, visibility, weights, Fresnel.
 
@@ -514,20 +518,23 @@ def prepare_views(
     (first hit within 0.1 % of its distance) and each of the footprint's four pixel rays first
     hits the surface within ``depth_tol_mm`` (default two median edges) of the vertex's
     distance (no footprint straddles a depth discontinuity). One ray cast per vertex and per
-    pixel, once per view.
+    pixel, once per view. ``points``/``normals`` (n, 3): other surface points than the
+    vertices (e.g. texel centres, :func:`spot_patch`).
     """
     geo = _geo(vertices, faces)
+    pts = geo.vertices if points is None else np.asarray(points, float)
+    nrm = geo.vertex_normals if normals is None else np.asarray(normals, float)
     out = []
     for c in cameras:
         cam = _camera(c)
-        pix, depth = cam.project(geo.vertices)
-        cos = ((cam.position - geo.vertices) * geo.vertex_normals).sum(1)
-        cos = cos / np.maximum(np.linalg.norm(cam.position - geo.vertices, axis=1), 1e-300)
+        pix, depth = cam.project(pts)
+        cos = ((cam.position - pts) * nrm).sum(1)
+        cos = cos / np.maximum(np.linalg.norm(cam.position - pts, axis=1), 1e-300)
         fr, fc = pix[:, 1] - 0.5, pix[:, 0] - 0.5  # index coordinates (centres at +0.5)
         h, w = cam.height, cam.width
         ok = (depth > 0) & (cos >= min_cos) & (fr >= 0) & (fc >= 0) & (fr < h - 1) & (fc < w - 1)
         idx = np.flatnonzero(ok)
-        idx = idx[_visible(geo, cam, idx)]
+        idx = idx[_visible(geo, cam, pts[idx])]
         fr, fc = fr[idx], fc[idx]
         r0, c0 = np.floor(fr).astype(np.intp), np.floor(fc).astype(np.intp)
         ar, ac = fr - r0, fc - c0
@@ -536,7 +543,7 @@ def prepare_views(
         # (its first hit within ``depth_tol_mm`` of the vertex's distance), not an occluder's
         # edge or the background behind a silhouette
         _, _, _, pcos, dist = _trace_view(geo, cam, 1)
-        vd = np.linalg.norm(geo.vertices[idx] - cam.position, axis=1)
+        vd = np.linalg.norm(pts[idx] - cam.position, axis=1)
         tol = 2.0 * geo.edge_mm if depth_tol_mm is None else float(depth_tol_mm)
         same = (np.abs(dist[flat] - vd[:, None]) <= tol).all(axis=1)
         idx, flat, ar, ac = idx[same], flat[same], ar[same], ac[same]
@@ -545,7 +552,7 @@ def prepare_views(
         # bilinear weights times π / F_t,o at each footprint pixel's own viewing angle
         ft_pix = exit_transmittance(pcos, eta, fresnel)
         fac = bw * (math.pi / np.maximum(ft_pix[flat], 1e-6))
-        out.append(ViewMapping(idx, flat, fac, cos[idx], pix[idx], (h, w)))
+        out.append(ViewMapping(idx, flat, fac, cos[idx], pix[idx], (h, w), len(pts)))
     return out
 
 
@@ -584,13 +591,7 @@ def resample_to_vertices(
         mapping = prepare_views(cameras, vertices, faces, eta, fresnel, min_cos)
     if len(images) != len(mapping):
         raise BadInput(f"resample: {len(images)} images for {len(mapping)} cameras")
-    nv = len(vertices.vertices) if isinstance(vertices, Geometry) else None
-    if nv is None:
-        nv = (
-            len(vertices)
-            if vertices is not None
-            else 1 + max(int(m.vertex.max(initial=-1)) for m in mapping)
-        )
+    nv = mapping[0].n_points if mapping else 0
     num = np.zeros((nv, 3))
     den = np.zeros((nv, 3))
     for img, m in zip(images, mapping, strict=True):
@@ -709,4 +710,66 @@ def find_spot(
         "barycentric": bary.tolist(),
         "nearest_vertex": int(geo.faces[face][int(np.argmax(bary))]),
         "views": per_view,
+    }
+
+
+def spot_patch(
+    images: list,
+    cameras: list,
+    prep,
+    spot: dict,
+    half: int = 3,
+    eta: float = 1.3,
+    fresnel: str = "schlick",
+    min_cos: float = 0.2,
+    mapping: list[ViewMapping] | None = None,
+) -> dict:
+    """The texel-space neighbourhood of the laser spot for the local term (§7.7.1).
+
+    ``prep`` is the :class:`~.mesh_prep.PreparedMesh` whose ``vertices``/``faces`` the capture
+    used (so that ``spot["face"]`` indexes them), ``spot`` a :func:`find_spot` result. The spot's
+    atlas position is the barycentric blend of its face's UVs (index coordinates ``col = u·W −
+    ½``, ``row = (1 − v)·H − ½``); the ``(2·half + 1)²`` texels around its nearest texel
+    (core and dilated border texels, whose points lie on their own chart's faces) are resampled
+    from the images exactly like vertices (:func:`prepare_views` with the texel points and
+    normals; pass ``mapping`` to reuse it across spots — it is per texel, so only for one window).
+
+    Returns
+    -------
+    dict: ``texel`` (row, col) nearest texel, ``subtexel`` (row, col) fractional position,
+    ``values`` (2h+1, 2h+1, 3) radiosity (NaN: no texel there or unseen), ``points_mm`` (2h+1,
+    2h+1, 3) (NaN where no texel), ``distance_mm`` (2h+1, 2h+1) 3D distance to the spot point.
+    """
+    atlas = prep.atlas
+    n = prep.atlas_px
+    face = int(spot["face"])
+    uv = (atlas.uv[atlas.faces[face]] * np.asarray(spot["barycentric"])[:, None]).sum(0)
+    col_f, row_f = uv[0] * n - 0.5, (1.0 - uv[1]) * n - 0.5
+    r0, c0 = int(round(row_f)), int(round(col_f))
+    ext = prep.ext_index_image
+    k = 2 * half + 1
+    rr, cc = np.meshgrid(np.arange(r0 - half, r0 + half + 1), np.arange(c0 - half, c0 + half + 1))
+    rr, cc = rr.T, cc.T
+    inside = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+    idx = np.full((k, k), -1, np.int64)
+    idx[inside] = ext[rr[inside], cc[inside]]
+    have = idx >= 0
+    pts = np.full((k, k, 3), np.nan)
+    pts[have] = prep.ext_point[idx[have]]
+    vals = np.full((k, k, 3), np.nan)
+    if np.any(have):
+        geo = geometry(prep.vertices, prep.faces)
+        if mapping is None:
+            mapping = prepare_views(
+                cameras, geo, None, eta, fresnel, min_cos,
+                points=prep.ext_point[idx[have]], normals=prep.ext_normal[idx[have]],
+            )  # fmt: skip
+        vals[have] = resample_to_vertices(images, cameras, geo, mapping=mapping)
+    p = np.asarray(spot["point_mm"], float)
+    return {
+        "texel": (r0, c0),
+        "subtexel": (float(row_f), float(col_f)),
+        "values": vals,
+        "points_mm": pts,
+        "distance_mm": np.linalg.norm(pts - p, axis=-1),
     }
