@@ -76,7 +76,7 @@ def test_laser_spots_on_the_surface_and_spaced(sphere):
     assert np.allclose(np.linalg.norm(d, axis=1), 1.0)
     assert all(s["cos_incidence"] >= 0.1 for s in spots)
     # facing spots of one turntable position: nearest-neighbour distance about the spacing
-    # (jittered grid: median measured 3.7 mm for 4 mm)
+    # (jittered grid: median measured 3.14 mm for 4 mm, 30 facing spots)
     one = np.array(
         [s["point_mm"] for s in spots if s["turntable_index"] == 0 and s["cos_incidence"] > 0.8]
     )
@@ -212,7 +212,7 @@ def test_occluded_vertices_are_nan():
     behind = np.hypot(far[:, 1], far[:, 2]) < 7.0  # inside the near sphere's shadow cone
     assert not seen[len(v) :][facing_far & behind].any()
     assert seen[: len(v)][near[:, 0] / 10.0 > 0.5].mean() > 0.9  # the near front is seen
-    assert np.allclose(r[seen], 1.0, rtol=0.02)  # constant field: measured max error 1e-6
+    assert np.allclose(r[seen], 1.0, rtol=0.02)  # constant field: measured max error 2e-16
     assert np.isnan(r[: len(v)][near[:, 0] < -1.0]).all()  # back faces
 
 
