@@ -76,9 +76,9 @@ def duck_beak_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def starfruit(subdivisions: int = 4) -> tuple[np.ndarray, np.ndarray]:
     def r(d):
         phi = np.arctan2(d[:, 1], d[:, 0])
-        ridge = 0.62 + 0.38 * np.abs(np.cos(2.5 * phi)) ** 0.7
+        ridge = 0.5 + 0.5 * np.abs(np.cos(2.5 * phi)) ** 0.7  # five ridges, grooves between
         s = np.sqrt(np.maximum(1.0 - d[:, 2] ** 2, 0.0))  # ridges fade towards the poles
-        return (0.55 + 0.45 * s * ridge / 1.0) / np.sqrt(d[:, 2] ** 2 / 1.0 + s**2)
+        return 0.35 + 0.65 * s * ridge
 
     return _star(subdivisions, r)
 
