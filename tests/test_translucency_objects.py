@@ -22,7 +22,7 @@ def test_presets_are_closed_outward_manifolds(name):
 
 
 def test_starfruit_is_concave_and_the_duck_has_a_beak():
-    v, f = O.normalise(O.starfruit(4)[0], 60.0), O.starfruit(4)[1]
+    v = O.normalise(O.starfruit(4)[0], 60.0)
     r = np.linalg.norm(v[:, :2], axis=1)[np.abs(v[:, 2]) < 3]
     assert r.max() / r.min() > 1.3  # ridges and grooves
     dv, df = O.duck(4)
