@@ -5,8 +5,8 @@ the object per view, exposed at every time of the series). Each frame writes its
 16-bit TIFFs of the camera's DN (``frames/<id>_e<k>.tif``), readable by ``python -m engine
 hdr``. The fit characterises the camera on the chart, merges every view in XYZ (eq. 5.1-5.2),
 resamples the views onto the object's atlas and fits the spatially varying Lafortune model; the
-same data is also fitted without colour management (camera RGB as sRGB, fig. 5.1) into
-``model/uncalibrated/``.
+same data is also fitted the other way — without colour management (camera RGB as sRGB,
+fig. 5.1), or with it when the rig asks for the uncalibrated fit — into ``model/comparison/``.
 """
 
 from __future__ import annotations
