@@ -1,0 +1,533 @@
+"""The measured path of thesis §7.5–7.7: the hierarchical model from laser impulse responses.
+
+Input (what ``capture.py`` produces, §7.6.1):
+
+- ``responses`` {k: (V, 3)}: for a laser spot whose nearest vertex is ``k``, the measured
+  radiosity at every vertex per unit *entering* power (1/mm², hat-basis vertex values, the
+  convention of ``transport.impulse_response`` divided by the entry transmittance), NaN where
+  no camera saw the vertex. Row k of the area-normalised matrix R (R_kj ≈ R_d(v_k, v_j)).
+- ``spot_patches`` {k: (point_mm (3,), texel_idx (n,), values (n, 3))} (optional): the laser
+  spot's sub-texel surface point and the radiosity per unit entering power at the extended
+  texels (indices into ``prep.ext_*``) of its 8×8 neighbourhood (§7.7.1).
+- ``far_texels`` {k: (texel_idx (n,), values (n, 3))} (optional): texels far from spot k that
+  were visible and smoothly lit, for the modulation texture T_ρ (§7.6.3).
+
+Convention (one with ``synthetic.py``): F_kj = A_k / 3 · R_kj, row = input vertex k, column
+= output vertex j, F⁰ = F with zero diagonal; R (the area-normalised F) is the symmetric
+matrix (reciprocity) — the thesis symmetrises F itself, which is the same on its equal-area
+mesh. All interpolation is done on R.
+
+Global term (§7.6.2), in the order of the thesis, on log Y and the chromaticity (u′, v′) of
+CIE 1976 (the thesis' "YU′V′"; RGB → XYZ by the Rec. 709/D65 primaries, a choice: the laser
+primaries 635/532/476 nm are close to them):
+
+1. symmetrise (NaN-aware: the mean where both (k, j) and (j, k) are observed, the one where
+   only one is) — this alone fills most of an unlit column from the lit ones;
+2. within-column fill of the lit columns: the Perona–Malik-like iteration
+   F_r ← F_r + α(1 − c_r) Σ_n ψ((F_n − F_r)/e_nr, σ) over the one-ring with observations fixed
+   (c = 1) and missing entries free (c = 0); ψ least squares (2x/σ², with α normalised per
+   vertex, i.e. a Jacobi step towards the 1/e-weighted neighbour mean, to convergence) then a
+   few median steps (ψ = sign, decreasing step) — started from a front-propagation fill so
+   that large unseen areas converge in few iterations;
+3. symmetrise; far interpolation of the entries still missing (both vertices unlit) from the
+   one-ring of the unlit input vertex c (F_{k,c} ≈ F_{k,n}), same iteration;
+4. diagonal interpolation: F_cc from the diagonal of the one-ring F_nn; close points (the
+   one-ring of c) blended 50/50 in log space between the far value and the distance-weighted
+   average of the diagonal neighbours' own one-ring responses at the same distance;
+5. symmetrise; back to RGB; F = A/3 · R, zero diagonal, sparse by the per-output energy
+   threshold (§7.8.2, :func:`sparse_F0`).
+
+Modulation texture (§7.6.3): T_ρ(t) = Σ_k t_k(t) / Σ_k t_int,k(t) over the far texels
+(the ratio weighted by the interpolated value t_int = Σ_ν β_ν R_kν), 1 where never seen;
+``T_vertex`` = T_ρ at the core texel nearest each vertex, so vertex radiosity is unchanged.
+
+Local term (§7.7): per spot m(d) = c₁ e^{α₁ d} + c₂ e^{α₂ d} (α shared by the channels,
+c per channel) by the thesis' three steps (α₁, c₁ in log space on d > ξ₁; α₂, c₂ on the
+residual at d < ξ₂; then c₁, c₂ by linear least squares on all points); the correction
+texture C = data / m(d) on the patch texels. Deviation (documented): parameters are carried
+to every core texel by a Gaussian-weighted mean of the nearest spots in 3D (not the atlas
+vector filtering of §7.7.2 — 3D needs no cross-chart links); C is the geometric mean over the
+spots covering a texel (clamped to [1/2, 2], 1 where uncovered). The texel-to-texel response
+is C(o) ∫_{S(s)} m_o(|x_o − y|) dy (3×3 supersampled); the blending weights and the kernels
+corrected by the global part come from ``hierarchy.fit_blending_weights`` and
+``hierarchy.corrected_kernels``. Without ``spot_patches`` m(d) is fitted to each response's
+vertex values near its spot (coarser).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ...errors import BadInput
+from .hierarchy import (
+    F0Lookup,
+    HierarchicalBSSRDF,
+    corrected_kernels,
+    dual_weights,
+    fit_blending_weights,
+)
+from .mesh_prep import PreparedMesh
+
+# Rec. 709 / sRGB primaries, D65 (linear RGB -> XYZ)
+RGB_TO_XYZ = np.array(
+    [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]
+)
+XYZ_TO_RGB = np.linalg.inv(RGB_TO_XYZ)
+
+
+# --------------------------------------------------------------------------- colour space
+def rgb_to_log_yuv(rgb: np.ndarray, floor: float) -> np.ndarray:
+    """(..., 3) linear RGB → (..., 3) (log Y, u′, v′) (CIE 1976 UCS); RGB floored at ``floor``."""
+    xyz = np.maximum(rgb, floor) @ RGB_TO_XYZ.T
+    den = xyz[..., 0] + 15.0 * xyz[..., 1] + 3.0 * xyz[..., 2]
+    return np.stack(
+        [np.log(xyz[..., 1]), 4.0 * xyz[..., 0] / den, 9.0 * xyz[..., 1] / den], axis=-1
+    )
+
+
+def log_yuv_to_rgb(lyuv: np.ndarray) -> np.ndarray:
+    y = np.exp(lyuv[..., 0])
+    u, v = lyuv[..., 1], np.maximum(lyuv[..., 2], 1e-9)
+    x = y * 9.0 * u / (4.0 * v)
+    z = y * (12.0 - 3.0 * u - 20.0 * v) / (4.0 * v)
+    return np.stack([x, y, z], axis=-1) @ XYZ_TO_RGB.T
+
+
+# --------------------------------------------------------------------------- mesh graph
+@dataclass(frozen=True)
+class MeshGraph:
+    """One-ring graph: ``W`` (V, V) CSR of 1/e_nr (edge lengths e in mm), ``edges`` (E, 2),
+    ``edge_len`` (E,)."""
+
+    W: sp.csr_matrix
+    edges: np.ndarray
+    edge_len: np.ndarray
+
+    @classmethod
+    def build(cls, vertices: np.ndarray, faces: np.ndarray) -> MeshGraph:
+        e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        ln = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+        v = len(vertices)
+        w = sp.coo_matrix(
+            (np.concatenate([1 / ln, 1 / ln]), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+            shape=(v, v),
+        ).tocsr()
+        return cls(w, e, ln)
+
+    @property
+    def mean_normalised(self) -> sp.csr_matrix:
+        """Row-normalised W: (W x)_r = the 1/e-weighted one-ring mean (the LS Jacobi step)."""
+        d = np.asarray(self.W.sum(axis=1)).ravel()
+        return sp.diags(1.0 / d) @ self.W
+
+
+def _fill(
+    x: np.ndarray,
+    known: np.ndarray,
+    graph: MeshGraph,
+    axis: int,
+    n_ls: int,
+    n_median: int,
+    tol: float = 1e-5,
+) -> tuple[np.ndarray, dict]:
+    """The §7.6.2 iteration on ``x`` (A, B, C) along ``axis`` (0 or 1: which index is the mesh
+    vertex), entries with ``known`` (A, B) fixed (c = 1), the others free (c = 0).
+
+    Front propagation first (each free entry next to a known one takes the 1/e-weighted mean of
+    its known neighbours, repeated), then ``n_ls`` least-squares (Jacobi) steps until the
+    largest change is below ``tol``, then ``n_median`` steps of ψ = sign with the step falling
+    from a tenth of the mean absolute neighbour difference to zero."""
+    x = np.where(known[..., None], x, 0.0)
+    k = known.copy()
+    free = ~known
+    if not free.any():
+        return x, {"front": 0, "ls": 0, "median": 0}
+    wn = graph.mean_normalised
+    W = graph.W
+
+    def apply(m, arr):  # m (V, V) acting on the vertex axis of arr (A, B, ...)
+        if axis == 0:
+            return (m @ arr.reshape(arr.shape[0], -1)).reshape(arr.shape)
+        a = np.moveaxis(arr, 1, 0)
+        out = (m @ a.reshape(a.shape[0], -1)).reshape(a.shape)
+        return np.moveaxis(out, 0, 1)
+
+    fronts = 0
+    while True:
+        kf = k.astype(float)
+        cnt = apply(W, kf)
+        grow = (~k) & (cnt > 0)
+        if not grow.any():
+            break
+        s = apply(W, x * kf[..., None])
+        x[grow] = s[grow] / cnt[grow][:, None]
+        k = k | grow
+        fronts += 1
+    n_it = 0
+    for n_it in range(1, n_ls + 1):
+        new = apply(wn, x)
+        change = np.abs(new[free] - x[free]).max() if free.any() else 0.0
+        x[free] = new[free]
+        if change < tol:
+            break
+    # median steps: ψ = sign (the edge length does not change a sign)
+    e0, e1 = (graph.edges[:, 0], graph.edges[:, 1])
+    if n_median > 0:
+        xa = np.moveaxis(x, axis, 0)
+        fa = np.moveaxis(free, axis, 0)
+        diff = np.abs(xa[e1] - xa[e0]).mean(axis=(0, 1))
+        deg = np.bincount(np.r_[e0, e1], minlength=xa.shape[0]).astype(float)
+        for t in range(n_median):
+            step = 0.1 * diff * (1.0 - t / n_median)
+            sg = np.sign(xa[e1] - xa[e0])  # (E, B, C)
+            acc = np.zeros_like(xa)
+            np.add.at(acc, e0, sg)
+            np.add.at(acc, e1, -sg)
+            upd = step * acc / deg[:, None, None]
+            xa = np.where(fa[..., None], xa + upd, xa)
+        x = np.moveaxis(xa, 0, axis)
+    return x, {"front": fronts, "ls": n_it, "median": n_median}
+
+
+def _symmetrise(x: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """NaN-aware ½(F + Fᵀ) on (V, V, C) with a (V, V) mask."""
+    kt = known.T
+    xt = np.swapaxes(x, 0, 1)
+    both = known & kt
+    out = np.where(both[..., None], 0.5 * (x + xt), np.where(known[..., None], x, xt))
+    k = known | kt
+    out = np.where(k[..., None], out, 0.0)
+    return out, k
+
+
+# --------------------------------------------------------------------------- global term
+def interpolate_R(
+    prep: PreparedMesh,
+    responses: dict[int, np.ndarray],
+    *,
+    n_ls: int = 400,
+    n_median: int = 20,
+    close_sigma_edges: float = 0.25,
+) -> tuple[np.ndarray, dict]:
+    """The complete symmetric area-normalised matrix R (V, V, 3) (R_kj ≈ R_d(v_k, v_j), 1/mm²)
+    from the measured rows, by §7.6.2 (see the module docstring)."""
+    v = prep.n_vertices
+    if not responses:
+        raise BadInput("measured translucency: no responses (no laser spot was seen)")
+    raw = np.full((v, v, 3), np.nan)
+    for k, r in responses.items():
+        r = np.asarray(r, float)
+        if not (0 <= int(k) < v) or r.shape != (v, 3):
+            raise BadInput(
+                f"measured translucency: response {k!r}: shape {r.shape}, expected a vertex "
+                f"index in 0..{v - 1} and ({v}, 3)"
+            )
+        raw[int(k)] = r
+    lit = np.zeros(v, bool)
+    lit[list(map(int, responses))] = True
+    known = np.isfinite(raw).all(axis=2)
+    peak = np.nanmax(np.where(known[..., None], raw, np.nan))
+    floor = 1e-9 * peak
+    x = np.where(known[..., None], rgb_to_log_yuv(np.nan_to_num(raw), floor), 0.0)
+    graph = MeshGraph.build(prep.vertices, prep.faces)
+    info: dict = {
+        "lit_columns": int(lit.sum()),
+        "observed_fraction_raw": float(known.mean()),
+    }
+    # 1. symmetrise
+    x, known = _symmetrise(x, known)
+    info["observed_fraction_symmetrised"] = float(known.mean())
+    # 2. within-column fill of the lit columns (mesh index = the output vertex, axis 1)
+    rows = np.nonzero(lit)[0]
+    xr, it = _fill(x[rows], known[rows], graph, 1, n_ls, n_median)
+    x[rows] = xr
+    known[rows] = True
+    info["within_column"] = it
+    # 3. symmetrise, far interpolation over the input vertex (axis 0) for the unlit rows
+    x, known = _symmetrise(x, known)
+    if not known.all():
+        xf, it = _fill(x, known, graph, 0, n_ls, 0)
+        info["far"] = it
+        # 4. diagonal and close points of the unlit vertices
+        un = np.nonzero(~lit)[0]
+        dg = np.arange(v)
+        diag = x[dg, dg][None]  # (1, V, 3): the diagonal as one "column" over the mesh
+        dk = lit[None].copy()
+        dfill, _ = _fill(diag, dk, graph, 1, n_ls, 0)
+        xf[un, un] = dfill[0, un]
+        # close points: (c, j) for j in the one-ring of an unlit c, still unknown
+        e, ln = graph.edges, graph.edge_len
+        s = close_sigma_edges * ln.mean()
+        pairs = np.concatenate([e, e[:, ::-1]])
+        plen = np.r_[ln, ln]
+        need = ~known[pairs[:, 0], pairs[:, 1]]
+        # diagonal neighbours' one-ring responses: for every vertex n, (m, e_nm, x[n, m])
+        src_val = xf[pairs[:, 0], pairs[:, 1]]  # (2E, 3)
+        adj = graph.W.tocsr()
+        for p in np.nonzero(need)[0]:
+            c, j, d = pairs[p, 0], pairs[p, 1], plen[p]
+            nb = adj.indices[adj.indptr[c] : adj.indptr[c + 1]]
+            sel = np.isin(pairs[:, 0], nb) & (pairs[:, 1] != c)
+            if not sel.any():
+                continue
+            wgt = np.exp(-0.5 * ((plen[sel] - d) / s) ** 2) + 1e-12
+            dval = (wgt[:, None] * src_val[sel]).sum(0) / wgt.sum()
+            xf[c, j] = 0.5 * (xf[c, j] + dval)
+        info["close_pairs"] = int(need.sum())
+        x, known = _symmetrise(xf, np.ones_like(known))
+    r = log_yuv_to_rgb(x)
+    return np.maximum(r, 0.0), info
+
+
+def sparse_F0(
+    F: np.ndarray, drop_fraction: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """CSR (over the input vertex) of a dense F (V_in, V_out, 3) with its diagonal set to zero
+    and, per output vertex and channel, the smallest entries dropped while their sum stays
+    below ``drop_fraction`` of that output's total (§7.8.2, the synthetic path's rule)."""
+    v = F.shape[0]
+    f = np.array(F, np.float64)
+    f[np.arange(v), np.arange(v)] = 0.0
+    ft = np.swapaxes(f, 0, 1)  # (out j, in i, 3)
+    tot = ft.sum(axis=1)  # (V, 3)
+    keep = np.zeros((v, v), bool)
+    for c in range(3):
+        srt = np.sort(ft[:, :, c], axis=1)
+        cum = np.cumsum(srt, axis=1)
+        n_drop = (cum < drop_fraction * tot[:, c : c + 1]).sum(axis=1)
+        thr = srt[np.arange(v), np.maximum(n_drop - 1, 0)]
+        keep |= (ft[:, :, c] > thr[:, None]) | (n_drop[:, None] == 0)
+    keep[np.arange(v), np.arange(v)] = False
+    keep_in = keep.T  # (in i, out j)
+    i, j = np.nonzero(keep_in)
+    data = f[i, j].astype(np.float32)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=v))]).astype(np.int64)
+    kept = f[i, j].sum(axis=0)
+    info = {
+        "nnz": int(len(i)),
+        "density": float(len(i) / v**2),
+        "dropped_energy_fraction": (1.0 - kept / np.maximum(tot.sum(0), 1e-300)).tolist(),
+        "drop_fraction": float(drop_fraction),
+    }
+    return indptr, j.astype(np.int64), data, info
+
+
+def modulation_texture(
+    prep: PreparedMesh,
+    R: np.ndarray,
+    far_texels: dict[int, tuple[np.ndarray, np.ndarray]] | None,
+    far_mm: float = 0.0,
+    clamp: tuple[float, float] = (0.2, 5.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """T_ρ (Nc, 3) and T_vertex (V, 3) by §7.6.3 (module docstring); ones without data."""
+    from scipy.spatial import cKDTree
+
+    nc, nv = prep.n_core, prep.n_vertices
+    num = np.zeros((nc, 3))
+    den = np.zeros((nc, 3))
+    fv = prep.ext_vertices
+    for k, (idx, val) in (far_texels or {}).items():
+        idx = np.asarray(idx, np.int64)
+        val = np.asarray(val, float)
+        ok = (idx < nc) & np.isfinite(val).all(axis=1)
+        if far_mm > 0:
+            ok &= np.linalg.norm(prep.ext_point[idx] - prep.vertices[int(k)], axis=1) >= far_mm
+        idx, val = idx[ok], val[ok]
+        t_int = np.einsum("na,nac->nc", prep.ext_bary[idx], R[int(k)][fv[idx]])
+        np.add.at(num, idx, val)
+        np.add.at(den, idx, t_int)
+    t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 1.0)
+    t = np.clip(t, *clamp)
+    _, vt = cKDTree(prep.ext_point[:nc]).query(prep.vertices)
+    return t, t[vt].copy() if nv else np.ones((0, 3))
+
+
+# --------------------------------------------------------------------------- local term
+@dataclass(frozen=True)
+class TwoExp:
+    """m(d) = c1 e^{a1 d} + c2 e^{a2 d}; ``c1``, ``c2`` (3,), ``a1``, ``a2`` scalars (1/mm)."""
+
+    c1: np.ndarray
+    a1: float
+    c2: np.ndarray
+    a2: float
+
+    def __call__(self, d: np.ndarray) -> np.ndarray:
+        d = np.asarray(d, float)[..., None]
+        return self.c1 * np.exp(self.a1 * d) + self.c2 * np.exp(self.a2 * d)
+
+
+def fit_two_exponentials(
+    d: np.ndarray, values: np.ndarray, xi1: float = 3.0, xi2: float = 1.0
+) -> TwoExp:
+    """The three-step fit of §7.7.1 to (n,) distances and (n, 3) values (thesis ξ₁ = 3 mm,
+    ξ₂ = 1 mm; each set is widened to at least 4 points when the patch is too small)."""
+    d = np.asarray(d, float)
+    y = np.asarray(values, float)
+    ok = np.isfinite(y).all(axis=1) & (y > 0).all(axis=1)
+    d, y = d[ok], y[ok]
+    if len(d) < 4:
+        raise BadInput(f"measured translucency: {len(d)} valid texels near a spot: need >= 4")
+    ds = np.sort(d)
+    far = d > min(xi1, ds[-4] - 1e-9)
+    near = d < max(xi2, ds[3] + 1e-9)
+
+    def shared_slope(dd, ly):  # ly (n, 3): log y = log c_ch + a d, a shared
+        n = len(dd)
+        a = np.zeros((3 * n, 4))
+        a[:, 0] = np.tile(dd, 3)
+        for c in range(3):
+            a[c * n : (c + 1) * n, 1 + c] = 1.0
+        sol, *_ = np.linalg.lstsq(a, ly.T.ravel(), rcond=None)
+        return sol[0], np.exp(sol[1:])
+
+    a1, c1 = shared_slope(d[far], np.log(y[far]))
+    a1 = min(a1, -1e-6)
+    res = y - c1 * np.exp(a1 * d)[:, None]
+    ok2 = near & (res > 0).all(axis=1)
+    if ok2.sum() >= 2 and np.ptp(d[ok2]) > 1e-9:
+        a2, c2 = shared_slope(d[ok2], np.log(res[ok2]))
+        a2 = min(a2, 4.0 * a1)  # the near term decays faster than the far one
+    else:
+        a2, c2 = 4.0 * a1, np.zeros(3)
+    basis = np.stack([np.exp(a1 * d), np.exp(a2 * d)], 1)
+    for c in range(3):
+        sol, *_ = np.linalg.lstsq(basis, y[:, c], rcond=None)
+        if (sol >= 0).all():
+            c1[c], c2[c] = sol
+        else:  # keep the non-negative one-term fit
+            c1[c] = max((basis[:, 0] @ y[:, c]) / (basis[:, 0] @ basis[:, 0]), 0.0)
+            c2[c] = 0.0
+    return TwoExp(np.asarray(c1, float), float(a1), np.asarray(c2, float), float(a2))
+
+
+def _spot_fits(prep, responses, spot_patches, xi1, xi2):
+    fits, points, corr = {}, {}, []
+    if spot_patches:
+        for k, (pt, idx, val) in spot_patches.items():
+            pt = np.asarray(pt, float)
+            idx = np.asarray(idx, np.int64)
+            val = np.asarray(val, float)
+            d = np.linalg.norm(prep.ext_point[idx] - pt, axis=1)
+            m = fit_two_exponentials(d, val, xi1, xi2)
+            fits[int(k)], points[int(k)] = m, pt
+            ok = np.isfinite(val).all(axis=1) & (val > 0).all(axis=1)
+            corr.append((idx[ok], val[ok] / np.maximum(m(d[ok]), 1e-300)))
+    else:  # from the vertex responses around the spot
+        v = prep.vertices
+        for k, r in responses.items():
+            d = np.linalg.norm(v - v[int(k)], axis=1)
+            sel = (d < 6.0 * prep.texel_mm + 1e-9) | (np.argsort(np.argsort(d)) < 8)
+            fits[int(k)] = fit_two_exponentials(d[sel], np.asarray(r, float)[sel], xi1, xi2)
+            points[int(k)] = v[int(k)]
+    return fits, points, corr
+
+
+def local_response(
+    prep: PreparedMesh,
+    fits: dict[int, TwoExp],
+    points: dict[int, np.ndarray],
+    corrections: list[tuple[np.ndarray, np.ndarray]],
+    n_nearest: int = 4,
+    supersample: int = 3,
+    clamp: tuple[float, float] = (0.5, 2.0),
+):
+    """``(o, s) -> (P, 3)``: C(o) ∫_{S(s)} m_o(|x_o − y|) dy with m_o the Gaussian-weighted
+    mean of the nearest spots' parameters (module docstring)."""
+    from scipy.spatial import cKDTree
+
+    from .synthetic import texel_jacobians
+
+    keys = list(fits)
+    pts = np.array([points[k] for k in keys])
+    par = np.array(
+        [np.r_[fits[k].c1, fits[k].c2, fits[k].a1, fits[k].a2] for k in keys]
+    )  # (S, 8)
+    nn = min(n_nearest, len(keys))
+    tree = cKDTree(pts)
+    dd, ii = tree.query(prep.ext_point[: prep.n_core], k=nn)
+    dd, ii = dd.reshape(len(dd), -1), ii.reshape(len(ii), -1)
+    spacing = np.median(tree.query(pts, k=2)[0][:, 1]) if len(keys) > 1 else 1.0
+    wgt = np.exp(-0.5 * (dd / max(spacing, 1e-9)) ** 2) + 1e-30
+    p_o = (wgt[..., None] * par[ii]).sum(1) / wgt.sum(1, keepdims=True)  # (Nc, 8)
+    logc = np.zeros((prep.n_core, 3))
+    cnt = np.zeros(prep.n_core)
+    for idx, c in corrections:
+        core = idx < prep.n_core
+        np.add.at(logc, idx[core], np.log(np.clip(c[core], *clamp)))
+        np.add.at(cnt, idx[core], 1.0)
+    C = np.exp(logc / np.maximum(cnt, 1)[:, None])
+    jac = texel_jacobians(prep)
+    m = int(supersample)
+    t = (np.arange(m) + 0.5) / m - 0.5
+    sub = np.stack(np.meshgrid(t, t, indexing="xy"), -1).reshape(-1, 2)
+    ep, area = prep.ext_point, prep.ext_area
+
+    def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
+        q = p_o[o]
+        acc = np.zeros((len(o), 3))
+        base = ep[s] - ep[o]
+        for dx, dy in sub:
+            r = np.linalg.norm(base + jac[s, :, 0] * dx + jac[s, :, 1] * dy, axis=1)[:, None]
+            acc += q[:, 0:3] * np.exp(q[:, 6:7] * r) + q[:, 3:6] * np.exp(q[:, 7:8] * r)
+        return acc * (area[s] / len(sub))[:, None] * C[o]
+
+    return response, {"spots": len(keys), "corrected_texels": int((cnt > 0).sum())}
+
+
+# --------------------------------------------------------------------------- the model
+def build_from_responses(
+    prep: PreparedMesh,
+    responses: dict[int, np.ndarray],
+    spot_patches: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None,
+    *,
+    far_texels: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
+    eta: float = 1.3,
+    drop_fraction: float = 1e-3,
+    dual_method: str = "lumped",
+    xi_mm: tuple[float, float] = (3.0, 1.0),
+    n_ls: int = 400,
+    n_median: int = 20,
+) -> HierarchicalBSSRDF:
+    """The hierarchical BSSRDF from measured responses (module docstring for every input and
+    convention). ``info["global"]`` holds the interpolation and sparsity figures."""
+    if eta <= 1.0:
+        raise BadInput(f"measured translucency: eta = {eta}: expected > 1")
+    R, ginfo = interpolate_R(prep, responses, n_ls=n_ls, n_median=n_median)
+    F = R * (prep.fan_area / 3.0)[:, None, None]  # F_kj = A_k/3 R_kj (row = input)
+    indptr, indices, data, sinfo = sparse_F0(F, drop_fraction)
+    ginfo.update(sinfo)
+    nv = prep.n_vertices
+    lookup = F0Lookup(indptr, indices, data.astype(np.float64), nv)
+    T_rho, T_vertex = modulation_texture(prep, R, far_texels)
+    fits, points, corr = _spot_fits(prep, responses, spot_patches, *xi_mm)
+    resp, linfo = local_response(prep, fits, points, corr)
+    dual = dual_weights(prep, dual_method)
+    w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
+    k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
+    return HierarchicalBSSRDF(
+        prep=prep,
+        F0_indptr=indptr,
+        F0_indices=indices,
+        F0_data=data,
+        kernels=k,
+        w=w,
+        T_rho=T_rho.astype(np.float32),
+        T_vertex=T_vertex.astype(np.float32),
+        eta=eta,
+        dual_method=dual_method,
+        info={
+            "source": "measured (thesis §7.5–7.7)",
+            "global": ginfo,
+            "blending": winfo,
+            "local": linfo,
+            "fits": {
+                int(k): {"c1": f.c1.tolist(), "a1": f.a1, "c2": f.c2.tolist(), "a2": f.a2}
+                for k, f in fits.items()
+            },
+        },
+    )
