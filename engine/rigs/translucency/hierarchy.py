@@ -100,6 +100,51 @@ class HierarchicalBSSRDF:
         return [self.F0(c).T.tocsr().astype(np.float32) for c in range(3)]
 
     @cached_property
+    def F0T_interleaved(self) -> sp.csr_matrix:
+        """F⁰ᵀ of the three channels as one (3V, 3V) float32 CSR with int32 indices, entry
+        (3j + c, 3i + c) = F⁰_ij[c]: one sparse product per frame on the (V, 3) vertex
+        irradiance flattened row-major (the channels of a vertex share a cache line)."""
+        v = self.n_vertices
+        i = np.repeat(np.arange(v, dtype=np.int64), np.diff(self.F0_indptr))
+        j = self.F0_indices.astype(np.int64)
+        rows = (3 * j[:, None] + np.arange(3)).ravel()
+        cols = (3 * i[:, None] + np.arange(3)).ravel()
+        m = sp.csr_matrix(
+            (self.F0_data.astype(np.float32).ravel(), (rows, cols)), shape=(3 * v, 3 * v)
+        )
+        m.indices = m.indices.astype(np.int32)
+        m.indptr = m.indptr.astype(np.int32) if m.nnz < 2**31 else m.indptr
+        return m
+
+    @cached_property
+    def local_matrix(self) -> sp.csr_matrix:
+        """The 7×7 gather kernels as one (3 Nc, 3 Ne) float32 CSR (interleaved channels)."""
+        nc = self.prep.n_core
+        ne = len(self.prep.ext_point)
+        win = self.plan.window
+        o, slot = np.nonzero(win >= 0)
+        s = win[o, slot]
+        k = self.kernels.reshape(nc, -1, 3)[o, slot]  # (P, 3)
+        rows = (3 * o[:, None] + np.arange(3)).ravel()
+        cols = (3 * s[:, None] + np.arange(3)).ravel()
+        return sp.csr_matrix(
+            (k.astype(np.float32).ravel(), (rows, cols)), shape=(3 * nc, 3 * ne)
+        )
+
+    def sparsified(self, drop_fraction: float) -> HierarchicalBSSRDF:
+        """The same model with F⁰ thresholded again (§7.8.2, :func:`sparsify_F0`)."""
+        from dataclasses import replace
+
+        indptr, indices, data, info = sparsify_F0(
+            self.F0_indptr, self.F0_indices, self.F0_data, self.n_vertices, drop_fraction
+        )
+        new_info = dict(self.info)
+        new_info["sparsified"] = info
+        return replace(
+            self, F0_indptr=indptr, F0_indices=indices, F0_data=data, info=new_info
+        )
+
+    @cached_property
     def prep_bary32(self) -> np.ndarray:
         return self.prep.ext_bary[: self.prep.n_core].astype(np.float32)
 
@@ -298,6 +343,39 @@ def corrected_kernels(
             prep, lookup, o, s, T_rho, T_vertex, w, dual
         )
     return k.reshape(nc, KERNEL, KERNEL, 3).astype(np.float32)
+
+
+def sparsify_F0(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, v: int, drop_fraction: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Threshold a CSR F⁰ (over the input vertex, (nnz, 3) data) per *output* vertex j: in each
+    channel the smallest entries F⁰_ij are dropped while their sum stays below
+    ``drop_fraction`` of Σ_i F⁰_ij, so ≥ 1 − drop_fraction of every output's energy stays
+    (exact bound for a uniform irradiance; an entry is kept if any channel keeps it)."""
+    i = np.repeat(np.arange(v, dtype=np.int64), np.diff(indptr))
+    j = indices.astype(np.int64)
+    d = np.asarray(data, np.float64)
+    keep = np.zeros(len(j), bool)
+    tot = np.stack([np.bincount(j, d[:, c], minlength=v) for c in range(3)], 1)
+    for c in range(3):
+        rel = d[:, c] / np.where(tot[j, c] > 0, tot[j, c], 1.0)  # in [0, 1]
+        order = np.argsort(j + 0.999 * np.clip(rel, 0.0, 1.0), kind="stable")
+        cum = np.cumsum(rel[order])
+        first = np.searchsorted(j[order], np.arange(v))
+        base = np.concatenate([[0.0], cum])[first]
+        cum_row = cum - base[j[order]]
+        keep[order[cum_row >= drop_fraction]] = True
+    kept = d[keep].sum(0)
+    new_indptr = np.concatenate([[0], np.cumsum(np.bincount(i[keep], minlength=v))]).astype(
+        np.int64
+    )
+    info = {
+        "nnz": int(keep.sum()),
+        "density": float(keep.sum() / v**2),
+        "dropped_energy_fraction": (1.0 - kept / np.maximum(d.sum(0), 1e-300)).tolist(),
+        "drop_fraction": float(drop_fraction),
+    }
+    return new_indptr, indices[keep], np.asarray(data)[keep], info
 
 
 def _sum_by(idx: np.ndarray, vals: np.ndarray, n: int) -> np.ndarray:

@@ -180,13 +180,17 @@ def _fill(
         xa = np.moveaxis(x, axis, 0)
         fa = np.moveaxis(free, axis, 0)
         diff = np.abs(xa[e1] - xa[e0]).mean(axis=(0, 1))
-        deg = np.bincount(np.r_[e0, e1], minlength=xa.shape[0]).astype(float)
+        nv, ne = xa.shape[0], len(e0)
+        deg = np.bincount(np.r_[e0, e1], minlength=nv).astype(float)
+        inc = sp.csr_matrix(
+            (np.r_[np.ones(ne), -np.ones(ne)], (np.r_[e0, e1], np.r_[np.arange(ne), np.arange(ne)])),
+            shape=(nv, ne),
+        )  # vertex r gets +sign(x_b − x_a) as a, −sign as b
+        shp = xa.shape
         for t in range(n_median):
             step = 0.1 * diff * (1.0 - t / n_median)
-            sg = np.sign(xa[e1] - xa[e0])  # (E, B, C)
-            acc = np.zeros_like(xa)
-            np.add.at(acc, e0, sg)
-            np.add.at(acc, e1, -sg)
+            sg = np.sign(xa[e1] - xa[e0]).reshape(ne, -1)  # (E, B·C)
+            acc = (inc @ sg).reshape(shp)
             upd = step * acc / deg[:, None, None]
             xa = np.where(fa[..., None], xa + upd, xa)
         x = np.moveaxis(xa, 0, axis)
@@ -212,6 +216,7 @@ def interpolate_R(
     n_ls: int = 400,
     n_median: int = 20,
     close_sigma_edges: float = 0.25,
+    close_blend: float = 1.0,
 ) -> tuple[np.ndarray, dict]:
     """The complete symmetric area-normalised matrix R (V, V, 3) (R_kj ≈ R_d(v_k, v_j), 1/mm²)
     from the measured rows, by §7.6.2 (see the module docstring)."""
@@ -265,18 +270,25 @@ def interpolate_R(
         pairs = np.concatenate([e, e[:, ::-1]])
         plen = np.r_[ln, ln]
         need = ~known[pairs[:, 0], pairs[:, 1]]
-        # diagonal neighbours' one-ring responses: for every vertex n, (m, e_nm, x[n, m])
+        # diagonal neighbours' one-ring responses (measured ones only): pairs (n, m) with
+        # n in the one-ring of c, weighted by how close e_nm is to e_cj
+        src = known[pairs[:, 0], pairs[:, 1]]
         src_val = xf[pairs[:, 0], pairs[:, 1]]  # (2E, 3)
-        adj = graph.W.tocsr()
+        by_first = sp.csr_matrix(
+            (src.astype(float), (pairs[:, 0], np.arange(len(pairs)))),
+            shape=(v, len(pairs)),
+        )
+        adj = (graph.W > 0).astype(float).tocsr()
+        reach = (adj @ by_first).tocsr()  # (c, pair p): p starts in the one-ring of c
         for p in np.nonzero(need)[0]:
             c, j, d = pairs[p, 0], pairs[p, 1], plen[p]
-            nb = adj.indices[adj.indptr[c] : adj.indptr[c + 1]]
-            sel = np.isin(pairs[:, 0], nb) & (pairs[:, 1] != c)
-            if not sel.any():
+            sel = reach.indices[reach.indptr[c] : reach.indptr[c + 1]]
+            sel = sel[pairs[sel, 1] != c]
+            if not len(sel):
                 continue
             wgt = np.exp(-0.5 * ((plen[sel] - d) / s) ** 2) + 1e-12
             dval = (wgt[:, None] * src_val[sel]).sum(0) / wgt.sum()
-            xf[c, j] = 0.5 * (xf[c, j] + dval)
+            xf[c, j] = (1.0 - close_blend) * xf[c, j] + close_blend * dval
         info["close_pairs"] = int(need.sum())
         x, known = _symmetrise(xf, np.ones_like(known))
     r = log_yuv_to_rgb(x)

@@ -6,7 +6,8 @@
 2. Vertex irradiance E_i^g = Σ_s ψ̃_i(s) A(s) E(s) (eq. 7.14), B^g0 = F⁰ᵀ E^g (eq. 7.10,
    sparse §7.8.2), B^d_ν = Σ_s E(s) β_ν(s) w_ν(s) (§7.2.3), both modulated by T_ρ
    (eq. 7.12–7.13) and interpolated to the texels.
-3. Local term: each core texel gathers its 7×7 window, B^l(o) = Σ K_o(s) E(s) (§7.8.2).
+3. Local term: each core texel gathers its 7×7 window, B^l(o) = Σ K_o(s) E(s) (§7.8.2), as
+   one precomputed sparse product (``HierarchicalBSSRDF.local_matrix``).
 4. B = B^l + B^d + B^g0 (eq. 7.11), per core texel; per vertex: the core texel nearest it.
 
 Exitant radiance is L = F_t,o B / π (eq. 7.2); :func:`radiance` applies it.
@@ -97,17 +98,13 @@ def relight(
     e_core = e_ext[:nc]
     # global branch (eq. 7.14, 7.10, B^d, 7.12–7.13)
     eg = plan.dual @ e_core
-    b = np.empty_like(eg)
-    for c in range(3):
-        b[:, c] = model.F0T[c] @ eg[:, c]
+    b = (model.F0T_interleaved @ eg.ravel()).reshape(eg.shape)  # one product, 3 channels
     x = (e_core[:, None, :] * model.prep_bary32[:, :, None] * model.w).reshape(3 * nc, 3)
     b += plan.corner @ x
     b /= model.T_vertex
     b_global = model.T_rho * (plan.interp @ b)
     # local branch: 7×7 gather
-    e_pad = np.concatenate([e_ext, np.zeros((1, 3), np.float32)])
-    win = e_pad[plan.window]  # (Nc, 49, 3), −1 → the zero row
-    b_local = np.einsum("nkc,nkc->nc", model.kernels.reshape(nc, -1, 3), win)
+    b_local = (model.local_matrix @ np.ascontiguousarray(e_ext).ravel()).reshape(nc, 3)
     texel = b_local + b_global
     return Radiosity(texel, texel[plan.vertex_texel], b_local, b_global)
 

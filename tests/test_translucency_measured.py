@@ -1,0 +1,163 @@
+"""The measured path of the hierarchical BSSRDF (thesis §7.5–7.7): known answers.
+
+Responses are rows of the dense synthetic R (a dipole R_d on a 642-vertex sphere) with 50 or
+70 % of the spots removed, each remaining response seen by two cameras at ±60° from the spot
+normal (the back of the sphere unseen), noise-free or with 2 % multiplicative noise; the
+built model is relit under a smooth irradiance and compared with the full synthetic model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine.rigs.translucency.measured import (
+    MeshGraph,
+    build_from_responses,
+    fit_two_exponentials,
+    interpolate_R,
+    log_yuv_to_rgb,
+    rgb_to_log_yuv,
+)
+from engine.rigs.translucency.mesh_prep import icosphere, prepare_mesh
+from engine.rigs.translucency.relight import relight
+from engine.rigs.translucency.synthetic import _dipole_Rd, synthetic_model
+
+MEDIUM = ((0.25, 0.2, 0.15), (0.002, 0.004, 0.008), 1.3)
+OMEGA = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
+
+
+def rd(r):
+    return _dipole_Rd(r, *MEDIUM)
+
+
+def smooth_light(p):
+    return (0.5 + 0.5 * (p @ OMEGA) / np.linalg.norm(p, axis=1))[:, None] * np.ones(3)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    v, f = icosphere(15.0, 3)
+    prep = prepare_mesh(v, f, target_vertices=10**6)
+    syn = synthetic_model(prep, rd, eta=MEDIUM[2], drop_fraction=0.0)
+    e = smooth_light(prep.ext_point)
+    return prep, syn, e, relight(syn, e).texel
+
+
+def make_responses(prep, removed, noise, seed=0):
+    rng = np.random.default_rng(seed)
+    v = prep.n_vertices
+    pts = prep.vertices
+    R = rd(np.linalg.norm(pts[:, None] - pts[None], axis=2))
+    lit = np.sort(rng.choice(v, int(round(v * (1 - removed))), replace=False))
+    n = pts / np.linalg.norm(pts, axis=1, keepdims=True)
+    resp, patches = {}, {}
+    for k in lit:
+        r = R[k] * (1 + noise * rng.standard_normal((v, 3)))
+        ax = np.cross(n[k], rng.normal(size=3))
+        ax /= np.linalg.norm(ax)
+        vis = np.zeros(v, bool)
+        for a in np.deg2rad([60.0, -60.0]):
+            vis |= n @ (n[k] * np.cos(a) + np.cross(ax, n[k]) * np.sin(a)) > 0.15
+        r[~vis] = np.nan
+        resp[int(k)] = r
+        d = np.linalg.norm(prep.ext_point - pts[k], axis=1)
+        idx = np.argsort(d)[:64]  # the 8×8 neighbourhood of the spot
+        val = rd(d[idx]) * (1 + noise * rng.standard_normal((64, 3)))
+        patches[int(k)] = (pts[k], idx, val)
+    return resp, patches, R
+
+
+@pytest.mark.parametrize(
+    "removed, noise, bound_rms, bound_mean",
+    # measured (642-vertex sphere, 60 % of the surface unseen per response): rms 1.3 / 1.2 /
+    # 1.5 %, 2.8 / 3.1 / 3.6 %, 2.7 / 2.3 / 2.3 %, 3.8 / 4.1 / 4.2 % (R / G / B) in this order;
+    # the bounds sit just above
+    [(0.5, 0.0, 0.02, 0.01), (0.7, 0.0, 0.04, 0.03), (0.5, 0.02, 0.035, 0.015),
+     (0.7, 0.02, 0.05, 0.035)],
+)  # fmt: skip
+def test_known_answer_measured_relight_matches_the_synthetic_model(
+    setup, removed, noise, bound_rms, bound_mean
+):
+    prep, _, e, ref = setup
+    resp, patches, _ = make_responses(prep, removed, noise)
+    m = build_from_responses(prep, resp, patches, eta=MEDIUM[2], drop_fraction=0.0)
+    rel = relight(m, e).texel / ref - 1.0
+    rms = np.sqrt((rel**2).mean(axis=0))
+    assert (rms < bound_rms).all(), rms
+    assert (np.abs(rel.mean(axis=0)) < bound_mean).all(), rel.mean(axis=0)
+
+
+def test_F0_is_symmetric_with_zero_diagonal_and_interpolation_errors(setup):
+    prep, _, _, _ = setup
+    resp, _, R_true = make_responses(prep, 0.6, 0.0, seed=3)
+    R, info = interpolate_R(prep, resp)
+    assert np.isfinite(R).all() and (R > 0).all()
+    np.testing.assert_allclose(R, np.swapaxes(R, 0, 1), rtol=1e-6)
+    m = build_from_responses(prep, resp, None, eta=MEDIUM[2], drop_fraction=1e-3)
+    for c in range(3):
+        f = m.F0(c).toarray()
+        assert np.all(np.diag(f) == 0)
+        r = f * (3.0 / prep.fan_area)[:, None]
+        both = (f > 0) & (f.T > 0)
+        np.testing.assert_allclose(r[both], r.T[both], rtol=1e-5)
+    # close points (one-ring pairs of two unlit vertices) by the diagonal neighbours: measured
+    # log error mean +0.5 %, rms 3 %; the unseen back side of lit responses +11 % (rms 14 %)
+    v = prep.n_vertices
+    lit = np.zeros(v, bool)
+    lit[list(resp)] = True
+    g = MeshGraph.build(prep.vertices, prep.faces)
+    a, b = g.edges[:, 0], g.edges[:, 1]
+    close = ~lit[a] & ~lit[b]
+    err = np.log(R[a[close], b[close], 1] / R_true[a[close], b[close], 1])
+    assert abs(err.mean()) < 0.02 and np.sqrt((err**2).mean()) < 0.06, (err.mean(), err.std())
+    assert info["observed_fraction_symmetrised"] > info["observed_fraction_raw"]
+
+
+def test_colour_space_round_trip_and_two_exponential_fit():
+    rgb = np.random.default_rng(0).random((50, 3)) + 0.01
+    np.testing.assert_allclose(log_yuv_to_rgb(rgb_to_log_yuv(rgb, 1e-12)), rgb, rtol=1e-9)
+    d = np.linspace(0.2, 5.0, 60)
+    y = 0.01 * np.exp(-0.3 * d)[:, None] * [1.0, 0.8, 0.5] + 0.05 * np.exp(-2.0 * d)[:, None]
+    m = fit_two_exponentials(d, y)
+    np.testing.assert_allclose(m(d), y, rtol=0.03)
+
+
+def test_modulation_texture_is_recovered_from_far_texels(setup):
+    prep, _, _, _ = setup
+    resp, patches, R = make_responses(prep, 0.5, 0.0, seed=5)
+    nc = prep.n_core
+    t_true = 1.0 + 0.3 * np.sin(prep.ext_point[:nc, :1] / 3.0) * np.ones(3)
+    fv = prep.ext_vertices[:nc]
+    far = {}
+    for k in list(resp)[:40]:
+        t_int = np.einsum("na,nac->nc", prep.ext_bary[:nc], R[k][fv])
+        far[k] = (np.arange(nc), t_true * t_int)
+    m = build_from_responses(prep, resp, patches, far_texels=far, eta=1.3, drop_fraction=1e-3)
+    # measured: exact up to float32 (the far texels carry exactly T · t_int)
+    np.testing.assert_allclose(m.T_rho, t_true, rtol=1e-3)
+
+
+def test_monte_carlo_responses_give_a_finite_positive_model_ordered_by_absorption():
+    from engine.rigs.translucency.media import homogeneous
+    from engine.rigs.translucency.transport import impulse_response, prepare_mesh as tprep
+
+    v, f = icosphere(8.0, 2)
+    prep = prepare_mesh(v, f, target_vertices=10**6)
+    tm = tprep((prep.vertices, prep.faces))
+    rng = np.random.default_rng(0)
+    spots = rng.choice(prep.n_vertices, 12, replace=False)
+    e = smooth_light(prep.ext_point)
+    means = []
+    for sa in (0.01, 0.1):
+        med = homogeneous((1.0, 1.0, 1.0), (sa, sa, sa), 1.3)
+        resp = {
+            int(k): impulse_response(tm, med, prep.vertices[k], None, 3000, int(k))
+            for k in spots
+        }
+        m = build_from_responses(prep, resp, None, eta=1.3, drop_fraction=1e-3)
+        b = relight(m, e).texel
+        assert np.isfinite(b).all() and (b > 0).mean() > 0.99
+        assert np.isfinite(m.kernels).all() and np.isfinite(m.F0_data).all()
+        means.append(b.mean())
+    assert means[1] < 0.8 * means[0], means
