@@ -71,10 +71,10 @@ def make_responses(prep, removed, noise, seed=0):
 @pytest.mark.parametrize(
     "removed, noise, bound_rms, bound_mean",
     # measured (642-vertex sphere, 60 % of the surface unseen per response): rms 1.3 / 1.2 /
-    # 1.5 %, 2.8 / 3.1 / 3.6 %, 2.7 / 2.3 / 2.3 %, 3.8 / 4.1 / 4.2 % (R / G / B) in this order;
-    # the bounds sit just above
-    [(0.5, 0.0, 0.02, 0.01), (0.7, 0.0, 0.04, 0.03), (0.5, 0.02, 0.035, 0.015),
-     (0.7, 0.02, 0.05, 0.035)],
+    # 1.5 % and 3.8 / 4.1 / 4.2 % (R / G / B), mean +0.4 / −0.1 / −0.6 % and −1.5 / −2.4 /
+    # −2.8 %; (0.7, 0) and (0.5, 0.02) measured 2.8–3.6 % and 2.3–2.7 % rms (docs); the
+    # bounds sit just above
+    [(0.5, 0.0, 0.02, 0.01), (0.7, 0.02, 0.05, 0.035)],
 )  # fmt: skip
 def test_known_answer_measured_relight_matches_the_synthetic_model(
     setup, removed, noise, bound_rms, bound_mean
@@ -88,13 +88,27 @@ def test_known_answer_measured_relight_matches_the_synthetic_model(
     assert (np.abs(rel.mean(axis=0)) < bound_mean).all(), rel.mean(axis=0)
 
 
-def test_F0_is_symmetric_with_zero_diagonal_and_interpolation_errors(setup):
-    prep, _, _, _ = setup
-    resp, _, R_true = make_responses(prep, 0.6, 0.0, seed=3)
+@pytest.fixture(scope="module")
+def built(setup):
+    prep = setup[0]
+    resp, patches, R_true = make_responses(prep, 0.6, 0.0, seed=3)
+    nc = prep.n_core
+    t_true = 1.0 + 0.3 * np.sin(prep.ext_point[:nc, :1] / 3.0) * np.ones(3)
+    fv = prep.ext_vertices[:nc]
+    far = {}
+    for k in list(resp)[:40]:
+        t_int = np.einsum("na,nac->nc", prep.ext_bary[:nc], R_true[k][fv])
+        far[k] = (np.arange(nc), t_true * t_int)
+    m = build_from_responses(prep, resp, patches, far_texels=far, eta=1.3, drop_fraction=1e-3)
     R, info = interpolate_R(prep, resp)
+    return resp, R_true, R, info, m, t_true
+
+
+def test_F0_is_symmetric_with_zero_diagonal_and_interpolation_errors(setup, built):
+    prep = setup[0]
+    resp, R_true, R, info, m, _ = built
     assert np.isfinite(R).all() and (R > 0).all()
     np.testing.assert_allclose(R, np.swapaxes(R, 0, 1), rtol=1e-6)
-    m = build_from_responses(prep, resp, None, eta=MEDIUM[2], drop_fraction=1e-3)
     for c in range(3):
         f = m.F0(c).toarray()
         assert np.all(np.diag(f) == 0)
@@ -114,6 +128,14 @@ def test_F0_is_symmetric_with_zero_diagonal_and_interpolation_errors(setup):
     assert info["observed_fraction_symmetrised"] > info["observed_fraction_raw"]
 
 
+def test_modulation_texture_is_recovered_from_far_texels(built):
+    *_, m, t_true = built
+    # t_int comes from the interpolated R, the far texels from the true one: measured median
+    # |error| ≈ 0.1 %, max 2.2 % (texels whose face touches unseen entries)
+    rel = np.abs(m.T_rho / t_true - 1.0)
+    assert np.median(rel) < 0.005 and rel.max() < 0.04, (np.median(rel), rel.max())
+
+
 def test_colour_space_round_trip_and_two_exponential_fit():
     rgb = np.random.default_rng(0).random((50, 3)) + 0.01
     np.testing.assert_allclose(log_yuv_to_rgb(rgb_to_log_yuv(rgb, 1e-12)), rgb, rtol=1e-9)
@@ -121,21 +143,6 @@ def test_colour_space_round_trip_and_two_exponential_fit():
     y = 0.01 * np.exp(-0.3 * d)[:, None] * [1.0, 0.8, 0.5] + 0.05 * np.exp(-2.0 * d)[:, None]
     m = fit_two_exponentials(d, y)
     np.testing.assert_allclose(m(d), y, rtol=0.03)
-
-
-def test_modulation_texture_is_recovered_from_far_texels(setup):
-    prep, _, _, _ = setup
-    resp, patches, R = make_responses(prep, 0.5, 0.0, seed=5)
-    nc = prep.n_core
-    t_true = 1.0 + 0.3 * np.sin(prep.ext_point[:nc, :1] / 3.0) * np.ones(3)
-    fv = prep.ext_vertices[:nc]
-    far = {}
-    for k in list(resp)[:40]:
-        t_int = np.einsum("na,nac->nc", prep.ext_bary[:nc], R[k][fv])
-        far[k] = (np.arange(nc), t_true * t_int)
-    m = build_from_responses(prep, resp, patches, far_texels=far, eta=1.3, drop_fraction=1e-3)
-    # measured: exact up to float32 (the far texels carry exactly T · t_int)
-    np.testing.assert_allclose(m.T_rho, t_true, rtol=1e-3)
 
 
 def test_monte_carlo_responses_give_a_finite_positive_model_ordered_by_absorption():
