@@ -1,8 +1,12 @@
 """Relight of a 10 k-vertex synthetic hierarchical BSSRDF (thesis §7.8) in frames/s.
 
-Prints the frame rate and its ratio to one sparse mat-vec of the same F⁰ (one channel),
-measured in the same process. Usage: ``python benchmarks/bench_translucency_relight.py
-[--vertices 10000] [--radius-mm 40] [--frames 30]`` (2 threads: OMP/OPENBLAS_NUM_THREADS=2).
+Prints, for the model built at ``--drop-fraction`` (the reference) and for the same model
+thresholded again at each ``--sparsify`` fraction (§7.8.2, per-output energy): the frame rate,
+its ratio to a baseline (one one-channel sparse mat-vec of the reference F⁰, measured in the
+same process) and the relit error against the reference (relative rms over texels, and the
+largest |error| / peak). Usage: ``python benchmarks/bench_translucency_relight.py
+[--vertices 10000] [--radius-mm 40] [--frames 30] [--sparsify 0.003 0.01 0.03]``
+(2 threads: OMP/OPENBLAS_NUM_THREADS=2).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ def main() -> None:
     ap.add_argument("--radius-mm", type=float, default=40.0)
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--drop-fraction", type=float, default=1e-3)
+    ap.add_argument("--sparsify", type=float, nargs="*", default=[3e-3, 1e-2, 3e-2])
     a = ap.parse_args()
     v, f = icosphere(a.radius_mm, 6)
     t = time.perf_counter()
@@ -47,20 +52,41 @@ def main() -> None:
     for _ in range(a.frames):
         d = rng.normal(size=3)
         maps.append(illumination_map(m, [DirectionalLight(tuple(d), (1.0, 0.9, 0.8))]))
-    relight(m, maps[0])  # warm caches (F0T, plan)
-    t = time.perf_counter()
-    for e in maps:
-        relight(m, e)
-    per_frame = (time.perf_counter() - t) / a.frames
     x = rng.random(prep.n_vertices).astype(np.float32)
     mat = m.F0T[0]
+    mat @ x
     t = time.perf_counter()
     for _ in range(a.frames):
         mat @ x
     per_matvec = (time.perf_counter() - t) / a.frames
-    print(f"relight: {1.0 / per_frame:.1f} frames/s ({per_frame * 1e3:.1f} ms per frame)")
     print(f"baseline: one sparse F0 mat-vec (one channel) {per_matvec * 1e3:.2f} ms")
-    print(f"ratio relight / mat-vec: {per_frame / per_matvec:.2f}")
+
+    def timed(model):
+        relight(model, maps[0])  # warm caches (interleaved F0, local matrix, plan)
+        t = time.perf_counter()
+        out = [relight(model, e).texel for e in maps]
+        return (time.perf_counter() - t) / a.frames, out
+
+    per_frame, ref = timed(m)
+    print(
+        f"reference (drop {a.drop_fraction:g}): {1.0 / per_frame:.1f} frames/s "
+        f"({per_frame * 1e3:.1f} ms per frame), ratio to the mat-vec {per_frame / per_matvec:.2f}"
+    )
+    for frac in a.sparsify:
+        ms = m.sparsified(frac)
+        si = ms.info["sparsified"]
+        pf, out = timed(ms)
+        rms = max(
+            float(np.sqrt(((b - r) ** 2).mean()) / np.sqrt((r**2).mean()))
+            for b, r in zip(out, ref, strict=True)
+        )
+        worst = max(float(np.abs(b - r).max() / r.max()) for b, r in zip(out, ref, strict=True))
+        print(
+            f"sparsified drop {frac:g}: nnz {si['nnz']} (density {si['density']:.3f}, dropped "
+            f"energy {max(si['dropped_energy_fraction']):.2e}), {1.0 / pf:.1f} frames/s "
+            f"({pf * 1e3:.1f} ms), ratio {pf / per_matvec:.2f}; error vs reference: rel rms "
+            f"{rms:.2e}, max |err|/peak {worst:.2e}"
+        )
 
 
 if __name__ == "__main__":

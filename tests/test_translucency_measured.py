@@ -147,7 +147,8 @@ def test_colour_space_round_trip_and_two_exponential_fit():
 
 def test_monte_carlo_responses_give_a_finite_positive_model_ordered_by_absorption():
     from engine.rigs.translucency.media import homogeneous
-    from engine.rigs.translucency.transport import impulse_response, prepare_mesh as tprep
+    from engine.rigs.translucency.transport import impulse_response
+    from engine.rigs.translucency.transport import prepare_mesh as tprep
 
     v, f = icosphere(8.0, 2)
     prep = prepare_mesh(v, f, target_vertices=10**6)
@@ -159,8 +160,7 @@ def test_monte_carlo_responses_give_a_finite_positive_model_ordered_by_absorptio
     for sa in (0.01, 0.1):
         med = homogeneous((1.0, 1.0, 1.0), (sa, sa, sa), 1.3)
         resp = {
-            int(k): impulse_response(tm, med, prep.vertices[k], None, 3000, int(k))
-            for k in spots
+            int(k): impulse_response(tm, med, prep.vertices[k], None, 3000, int(k)) for k in spots
         }
         m = build_from_responses(prep, resp, None, eta=1.3, drop_fraction=1e-3)
         b = relight(m, e).texel

@@ -127,9 +127,7 @@ class HierarchicalBSSRDF:
         k = self.kernels.reshape(nc, -1, 3)[o, slot]  # (P, 3)
         rows = (3 * o[:, None] + np.arange(3)).ravel()
         cols = (3 * s[:, None] + np.arange(3)).ravel()
-        return sp.csr_matrix(
-            (k.astype(np.float32).ravel(), (rows, cols)), shape=(3 * nc, 3 * ne)
-        )
+        return sp.csr_matrix((k.astype(np.float32).ravel(), (rows, cols)), shape=(3 * nc, 3 * ne))
 
     def sparsified(self, drop_fraction: float) -> HierarchicalBSSRDF:
         """The same model with F⁰ thresholded again (§7.8.2, :func:`sparsify_F0`)."""
@@ -140,9 +138,7 @@ class HierarchicalBSSRDF:
         )
         new_info = dict(self.info)
         new_info["sparsified"] = info
-        return replace(
-            self, F0_indptr=indptr, F0_indices=indices, F0_data=data, info=new_info
-        )
+        return replace(self, F0_indptr=indptr, F0_indices=indices, F0_data=data, info=new_info)
 
     @cached_property
     def prep_bary32(self) -> np.ndarray:

@@ -168,7 +168,8 @@ def _fill(
         k = k | grow
         fronts += 1
     n_it = 0
-    for n_it in range(1, n_ls + 1):
+    while n_it < n_ls:
+        n_it += 1
         new = apply(wn, x)
         change = np.abs(new[free] - x[free]).max() if free.any() else 0.0
         x[free] = new[free]
@@ -183,7 +184,10 @@ def _fill(
         nv, ne = xa.shape[0], len(e0)
         deg = np.bincount(np.r_[e0, e1], minlength=nv).astype(float)
         inc = sp.csr_matrix(
-            (np.r_[np.ones(ne), -np.ones(ne)], (np.r_[e0, e1], np.r_[np.arange(ne), np.arange(ne)])),
+            (
+                np.r_[np.ones(ne), -np.ones(ne)],
+                (np.r_[e0, e1], np.r_[np.arange(ne), np.arange(ne)]),
+            ),
             shape=(nv, ne),
         )  # vertex r gets +sign(x_b − x_a) as a, −sign as b
         shp = xa.shape
@@ -456,9 +460,7 @@ def local_response(
 
     keys = list(fits)
     pts = np.array([points[k] for k in keys])
-    par = np.array(
-        [np.r_[fits[k].c1, fits[k].c2, fits[k].a1, fits[k].a2] for k in keys]
-    )  # (S, 8)
+    par = np.array([np.r_[fits[k].c1, fits[k].c2, fits[k].a1, fits[k].a2] for k in keys])  # (S, 8)
     nn = min(n_nearest, len(keys))
     tree = cKDTree(pts)
     dd, ii = tree.query(prep.ext_point[: prep.n_core], k=nn)
