@@ -10,9 +10,11 @@ What this checks is that the parts compose, in the units each one documents: the
 agrees with the truth's per channel. Measured here (82 spots × 3000 paths, 642 vertices,
 skin1): power ratio 0.95 / 1.07 / 1.02, per-vertex relit_rel_rms 0.29 (truth noise 0.024),
 dipole of the true medium 0.15. The issue's goal (relit_rel_rms below 5 %, below the dipole)
-is NOT met yet: the noise of 3000-path impulse responses goes straight into the model. The
-per-vertex bound below (0.4) only guards against a broken composition (a missing term gave
-0.45, a wrong unit factor gives > 1); the power bound is the claim.
+is NOT met yet, and not for noise: 30 000 paths per spot give the same 0.29 — the vertices the
+back light does not reach directly come out at 0.5-0.6 of the truth in red and green (the
+interpolation of the unseen parts of the responses). The per-vertex bound below (0.4) only
+guards against a broken composition (without the spot patches the local term was missing:
+0.45; a wrong unit factor gives > 1); the power bound is the claim.
 """
 
 from __future__ import annotations
