@@ -14,8 +14,6 @@ from ...errors import BadInput
 from . import colour_path as cp
 from . import poses
 
-RNG_STREAM_FIT = 5150
-
 
 def _colour_paths(capture, calib: dict, rig: dict, model_dir: Path) -> dict[str, cp.ColourPath]:
     """Every colour path the rig reports: the float methods, the ICC profile, uncalibrated."""
@@ -67,7 +65,7 @@ def icc_path(dn, times, calib, rates, xyz, names, model_dir: Path) -> cp.ColourP
         patch_dev.append(
             np.array(
                 [
-                    lin[r0 : r1 + 1, c0 : c1 + 1].reshape(-1, 3).mean(0)
+                    lin[r0:r1, c0:c1].reshape(-1, 3).mean(0)  # end-exclusive boxes
                     for r0, r1, c0, c1 in (chart["patch_boxes_px"][i] for i in chart["patch_index"])
                 ]
             )
