@@ -324,18 +324,19 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
 
 
 def resize(rig: dict, size: str) -> dict:
-    """``full``: as stored. ``demo``: at most 4 M photons, 8 M ground-truth photons and a
-    512² camera (about a minute per scene on 2 cores). ``test``: M at 64², 1 M photons, 48²
+    """``full``: as stored. ``demo``: at most 2 M photons, 4 M ground-truth photons and a
+    512² camera (about a minute per scene on 2 cores; halved for issue 9 so that the whole demo,
+    with the gonio-BRDF rig, stays within about 20 minutes). ``test``: M at 64², 1 M photons, 48²
     validation planes with 2 M ground-truth photons, a 256² camera. See README "Scene sizes"."""
     out = copy.deepcopy(rig)
     if size == "full":
         return out
     small = size == "test"
     out["simulation"]["photons"] = min(
-        out["simulation"]["photons"], 1_000_000 if small else 4_000_000
+        out["simulation"]["photons"], 1_000_000 if small else 2_000_000
     )
     out["validation"]["truth_photons"] = min(
-        out["validation"]["truth_photons"], 2_000_000 if small else 8_000_000
+        out["validation"]["truth_photons"], 2_000_000 if small else 4_000_000
     )
     cam = 256 if small else 512
     out["camera"]["width_px"] = min(out["camera"]["width_px"], cam)
