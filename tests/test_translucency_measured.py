@@ -69,19 +69,25 @@ def make_responses(prep, removed, noise, seed=0):
 
 
 @pytest.mark.parametrize(
-    "removed, noise, bound_rms, bound_mean",
-    # measured (642-vertex sphere, 60 % of the surface unseen per response): rms 1.3 / 1.2 /
-    # 1.5 % and 3.8 / 4.1 / 4.2 % (R / G / B), mean +0.4 / −0.1 / −0.6 % and −1.5 / −2.4 /
-    # −2.8 %; (0.7, 0) and (0.5, 0.02) measured 2.8–3.6 % and 2.3–2.7 % rms (docs); the
-    # bounds sit just above
-    [(0.5, 0.0, 0.02, 0.01), (0.7, 0.02, 0.05, 0.035)],
+    "removed, noise, local, bound_rms, bound_mean",
+    # measured (642-vertex sphere, 60 % of the surface unseen per response), R / G / B:
+    # default (spot profiles, residual interpolation): rms 0.89 / 0.72 / 0.57 % and 0.91 /
+    # 0.73 / 0.59 %, mean +0.70 / +0.59 / +0.47 % and +0.72 / +0.59 / +0.46 %; the thesis'
+    # m(d) alone: rms 1.2 / 1.3 / 1.9 % and 3.5 / 4.5 / 4.9 %, mean −1.6 / −2.9 / −3.5 % at
+    # (0.7, 2 %) — the bounds sit just above each
+    [
+        (0.5, 0.0, "profile", 0.012, 0.009),
+        (0.7, 0.02, "profile", 0.012, 0.009),
+        (0.5, 0.0, "two_exponential", 0.025, 0.015),
+        (0.7, 0.02, "two_exponential", 0.055, 0.04),
+    ],
 )  # fmt: skip
 def test_known_answer_measured_relight_matches_the_synthetic_model(
-    setup, removed, noise, bound_rms, bound_mean
+    setup, removed, noise, local, bound_rms, bound_mean
 ):
     prep, _, e, ref = setup
     resp, patches, _ = make_responses(prep, removed, noise)
-    m = build_from_responses(prep, resp, patches, eta=MEDIUM[2], drop_fraction=0.0)
+    m = build_from_responses(prep, resp, patches, eta=MEDIUM[2], drop_fraction=0.0, local=local)
     rel = relight(m, e).texel / ref - 1.0
     rms = np.sqrt((rel**2).mean(axis=0))
     assert (rms < bound_rms).all(), rms

@@ -6,15 +6,15 @@ the measured hierarchical model (measured.build_from_responses) → relit under 
 capture never used, against the path-traced truth of that light (two independent runs: their
 difference is the truth's own noise) and against the dipole of the true medium.
 
-What this checks is that the parts compose, in the units each one documents: the relit power
-agrees with the truth's per channel. Measured here (82 spots × 3000 paths, 642 vertices,
-skin1): power ratio 0.95 / 1.07 / 1.02, per-vertex relit_rel_rms 0.29 (truth noise 0.024),
-dipole of the true medium 0.15. The issue's goal (relit_rel_rms below 5 %, below the dipole)
-is NOT met yet, and not for noise: 30 000 paths per spot give the same 0.29 — the vertices the
-back light does not reach directly come out at 0.5-0.6 of the truth in red and green (the
-interpolation of the unseen parts of the responses). The per-vertex bound below (0.4) only
-guards against a broken composition (without the spot patches the local term was missing:
-0.45; a wrong unit factor gives > 1); the power bound is the claim.
+What this checks is that the parts compose, in the units each one documents, and that the
+measured model is as good as the dipole of the true medium on this homogeneous sphere (its best
+case). Measured (80 spots × 3000 paths, 642 vertices, skin1, 8 views of 128 px): relit power
+1.004 / 1.011 / 1.012 of the truth per channel, per-vertex relit_rel_rms 0.153 against a truth
+noise of 0.024, the dipole of the true medium 0.146. Before the spot profiles and the residual
+interpolation (measured.py) it was 0.29; the thesis' m(d) local term alone (``local =
+"two_exponential"``) still gives 0.29. The bounds: power within 5 % (measured ≤ 1.2 %), per
+vertex below 0.2 and within 0.05 of the dipole (a regression to the old interpolation
+exceeds both).
 """
 
 from __future__ import annotations
@@ -47,14 +47,14 @@ def test_capture_to_relit_model_against_the_path_traced_truth():
     geo = capture.geometry(V, F)
     mesh = transport.prepare_mesh(SimpleNamespace(vertices=V, faces=F))
     spots = capture.laser_spots(geo, None, 6.0, 4, {"position_mm": [0.0, -200.0, 0.0]}, 1)
-    cams = capture.camera_views(8, 150.0, 64, 64, 18.0, 2)
+    cams = capture.camera_views(8, 150.0, 128, 128, 18.0, 2)
     r0 = ((med.eta - 1) / (med.eta + 1)) ** 2
     responses, patches = {}, {}
     n, h = prep.atlas_px, 3
     for k, s in enumerate(spots):
         b = transport.impulse_response(mesh, med, s["point_mm"], s["direction"], 3000, 100 + k)
         imgs = capture.render_laser_images(
-            geo, None, b, cams, None, [1.0], np.random.default_rng(k)
+            geo, None, b, cams, None, [1.0], np.random.default_rng(k), eta=med.eta
         )
         spot = capture.find_spot(imgs, cams, geo, None)
         p = np.asarray(s["point_mm"], float)
@@ -64,7 +64,7 @@ def test_capture_to_relit_model_against_the_path_traced_truth():
         responses[kv] = (
             capture.resample_to_vertices(imgs, cams, geo, None, med.eta, "schlick", 0.2) / t
         )
-        sp = capture.spot_patch(imgs, cams, prep, spot, half=h, eta=med.eta)
+        sp = capture.spot_patch(imgs, cams, prep, spot, half=h, eta=med.eta, capture_geometry=geo)
         rc, cc = sp["texel"]
         ids, vals = [], []
         for i in range(-h, h + 1):
@@ -94,7 +94,9 @@ def test_capture_to_relit_model_against_the_path_traced_truth():
     dip = relight.relight(synthetic.synthetic_model(prep, rd, eta=med.eta), [light]).vertex
     ratio = relit.sum(axis=0) / truth.sum(axis=0)
     err, err_dip = _rel_rms(relit, truth), _rel_rms(dip, truth)
-    print(f"power ratio {ratio}, relit_rel_rms {err:.3f}, dipole {err_dip:.3f}, noise {noise:.3f}")
+    print(
+        f"{len(responses)} spots, power ratio {ratio}, relit_rel_rms {err:.3f}, dipole {err_dip:.3f}, noise {noise:.3f}"
+    )
     assert len(responses) > 40 and noise < 0.05
-    assert np.all(np.abs(ratio - 1) < 0.12), ratio  # measured within 7 %
-    assert err < 0.4
+    assert np.all(np.abs(ratio - 1) < 0.05), ratio  # measured within 1.2 %
+    assert err < 0.2 and err < err_dip + 0.05, (err, err_dip)

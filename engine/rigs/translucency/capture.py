@@ -41,7 +41,7 @@ per-image work is then four gathers and a weighted sum per vertex.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -70,6 +70,9 @@ class Geometry:
     edge_mm: float  # median edge length
     mi: Any
     scene: Any
+    # traced views by camera and supersampling (the geometry never changes: a capture of many
+    # laser spots through the same cameras traces each view once)
+    traces: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def geometry(vertices: np.ndarray, faces: np.ndarray, variant: str | None = None) -> Geometry:
@@ -350,7 +353,25 @@ class Speckle:
 
 
 def _trace_view(geo: Geometry, cam: PinholeCamera, supersample: int):
-    """Per pixel sample: hit mask, face, barycentrics, cos θ_o at the smooth normal."""
+    """Per pixel sample: hit mask, face, barycentrics, cos θ_o at the smooth normal (cached on
+    ``geo`` per camera and supersampling; the arrays are shared: do not modify them)."""
+    key = (
+        np.asarray(cam.K, float).tobytes(),
+        np.asarray(cam.R, float).tobytes(),
+        np.asarray(cam.position, float).tobytes(),
+        int(cam.width),
+        int(cam.height),
+        int(supersample),
+    )
+    hit = geo.traces.get(key)
+    if hit is None:
+        if len(geo.traces) >= 64:  # a bounded cache: views of one capture, not every camera
+            geo.traces.clear()
+        hit = geo.traces[key] = _trace_view_uncached(geo, cam, supersample)
+    return hit
+
+
+def _trace_view_uncached(geo: Geometry, cam: PinholeCamera, supersample: int):
     q = int(supersample)
     off = (np.arange(q) + 0.5) / q
     cols = (np.arange(cam.width)[:, None] + off[None]).ravel()
@@ -723,6 +744,7 @@ def spot_patch(
     fresnel: str = "schlick",
     min_cos: float = 0.2,
     mapping: list[ViewMapping] | None = None,
+    capture_geometry: Geometry | None = None,
 ) -> dict:
     """The texel-space neighbourhood of the laser spot for the local term (§7.7.1).
 
@@ -733,6 +755,8 @@ def spot_patch(
     (core and dilated border texels, whose points lie on their own chart's faces) are resampled
     from the images exactly like vertices (:func:`prepare_views` with the texel points and
     normals; pass ``mapping`` to reuse it across spots — it is per texel, so only for one window).
+    ``capture_geometry``: the mesh the images were taken of, for visibility and the per-pixel
+    Fresnel factors, when it is not the model's (a finer scan than ``prep``'s simplified mesh).
 
     Returns
     -------
@@ -758,7 +782,11 @@ def spot_patch(
     pts[have] = prep.ext_point[idx[have]]
     vals = np.full((k, k, 3), np.nan)
     if np.any(have):
-        geo = geometry(prep.vertices, prep.faces)
+        geo = (
+            capture_geometry
+            if capture_geometry is not None
+            else geometry(prep.vertices, prep.faces)
+        )
         if mapping is None:
             mapping = prepare_views(
                 cameras, geo, None, eta, fresnel, min_cos,

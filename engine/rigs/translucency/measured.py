@@ -221,9 +221,13 @@ def interpolate_R(
     n_median: int = 20,
     close_sigma_edges: float = 0.25,
     close_blend: float = 1.0,
+    trend: SpotProfiles | None = None,
 ) -> tuple[np.ndarray, dict]:
     """The complete symmetric area-normalised matrix R (V, V, 3) (R_kj ≈ R_d(v_k, v_j), 1/mm²)
-    from the measured rows, by §7.6.2 (see the module docstring)."""
+    from the measured rows, by §7.6.2 (see the module docstring). With ``trend`` (the spots'
+    radial profiles) every step works on the residual x − T, T_ck the symmetrised log profile
+    of c at distance |v_c − v_k| (:func:`trend_matrix`), and T is added back at the end: the
+    filters then fill a smooth residual instead of a function that falls off by decades."""
     v = prep.n_vertices
     if not responses:
         raise BadInput("measured translucency: no responses (no laser spot was seen)")
@@ -242,6 +246,14 @@ def interpolate_R(
     peak = np.nanmax(np.where(known[..., None], raw, np.nan))
     floor = 1e-9 * peak
     x = np.where(known[..., None], rgb_to_log_yuv(np.nan_to_num(raw), floor), 0.0)
+    tm = None
+    if trend is not None:
+        tm, spot_rows = trend_matrix(prep, trend, floor)
+        base = tm.copy()
+        for k, row in spot_rows.items():
+            base[k] = row
+        x = np.where(known[..., None], x - base, 0.0)
+        del base
     graph = MeshGraph.build(prep.vertices, prep.faces)
     info: dict = {
         "lit_columns": int(lit.sum()),
@@ -295,6 +307,9 @@ def interpolate_R(
             xf[c, j] = (1.0 - close_blend) * xf[c, j] + close_blend * dval
         info["close_pairs"] = int(need.sum())
         x, known = _symmetrise(xf, np.ones_like(known))
+    if tm is not None:
+        x = x + tm
+        info["trend"] = {"spots": len(trend.keys), "spot_spacing_mm": float(trend.spacing)}
     r = log_yuv_to_rgb(x)
     return np.maximum(r, 0.0), info
 
@@ -429,7 +444,10 @@ def _spot_fits(prep, responses, spot_patches, xi1, xi2):
             idx = np.asarray(idx, np.int64)
             val = np.asarray(val, float)
             d = np.linalg.norm(prep.ext_point[idx] - pt, axis=1)
-            m = fit_two_exponentials(d, val, xi1, xi2)
+            try:
+                m = fit_two_exponentials(d, val, xi1, xi2)
+            except BadInput:  # too few texels lit in every channel (a dark spot): no m(d)
+                continue
             fits[int(k)], points[int(k)] = m, pt
             ok = np.isfinite(val).all(axis=1) & (val > 0).all(axis=1)
             corr.append((idx[ok], val[ok] / np.maximum(m(d[ok]), 1e-300)))
@@ -438,7 +456,10 @@ def _spot_fits(prep, responses, spot_patches, xi1, xi2):
         for k, r in responses.items():
             d = np.linalg.norm(v - v[int(k)], axis=1)
             sel = (d < 6.0 * prep.texel_mm + 1e-9) | (np.argsort(np.argsort(d)) < 8)
-            fits[int(k)] = fit_two_exponentials(d[sel], np.asarray(r, float)[sel], xi1, xi2)
+            try:
+                fits[int(k)] = fit_two_exponentials(d[sel], np.asarray(r, float)[sel], xi1, xi2)
+            except BadInput:
+                continue
             points[int(k)] = v[int(k)]
     return fits, points, corr
 
@@ -493,6 +514,197 @@ def local_response(
     return response, {"spots": len(keys), "corrected_texels": int((cnt > 0).sum())}
 
 
+# --------------------------------------------------------------------------- spot profiles
+@dataclass(frozen=True)
+class SpotProfiles:
+    """Radial profiles of the measured responses about their sub-vertex spot points.
+
+    ``points`` (S, 3) mm, ``keys`` (S,) the spots' vertex indices, ``grid`` (G,) mm,
+    ``log_values`` (S, G, 3) log radiosity per unit entering power (1/mm²), ``spacing`` the
+    median distance between neighbouring spots (mm). Built by :func:`spot_profiles`.
+    """
+
+    keys: np.ndarray
+    points: np.ndarray
+    grid: np.ndarray
+    log_values: np.ndarray
+    spacing: float
+
+    def at(self, query: np.ndarray, n_nearest: int = 4) -> np.ndarray:
+        """(Q, G, 3) log profiles carried to ``query`` points (Q, 3): the Gaussian-weighted
+        mean (σ = half the spot spacing, in log space) of the nearest spots' profiles."""
+        from scipy.spatial import cKDTree
+
+        nn = min(n_nearest, len(self.keys))
+        d, i = cKDTree(self.points).query(np.asarray(query, float), k=nn)
+        d, i = d.reshape(len(d), -1), i.reshape(len(i), -1)
+        w = np.exp(-0.5 * (d / max(0.5 * self.spacing, 1e-9)) ** 2) + 1e-30
+        w /= w.sum(1, keepdims=True)
+        return np.einsum("qn,qngc->qgc", w, self.log_values[i])
+
+    def evaluate(self, log_prof: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """(Q, 3) values of (Q, G, 3) log profiles at distances ``d`` (Q,) (linear in log)."""
+        g = self.grid
+        t = np.clip(np.asarray(d, float), g[0], g[-1])
+        j = np.clip(np.searchsorted(g, t) - 1, 0, len(g) - 2)
+        f = ((t - g[j]) / (g[j + 1] - g[j]))[:, None]
+        q = np.arange(len(t))
+        return np.exp((1 - f) * log_prof[q, j] + f * log_prof[q, j + 1])
+
+
+def spot_profiles(
+    prep: PreparedMesh,
+    responses: dict[int, np.ndarray],
+    spot_patches: dict | None,
+    fits: dict[int, TwoExp],
+    r_max: float,
+    step: float | None = None,
+) -> SpotProfiles:
+    """The radial profile of every spot (§7.7.1, fig. 7.10 right, non-parametric).
+
+    Data per spot: its patch texels (3D distance to the sub-texel spot point) and its
+    response's vertex values (distance to the same point; the vertex itself where no patch
+    gives the point). Per grid distance g the profile is the Gaussian-kernel mean of the
+    values (bandwidth max(½ texel, 0.1 g)) — the radial average, taken linearly, then in log.
+    Below the nearest datum the profile is held at its value there (m(d) extrapolated to d = 0
+    can exceed any datum many times); beyond the last datum the spot's two-exponential m(d)
+    gives the shape, scaled to meet the data (the thesis: "we can interpolate them using
+    m(d)"); interior gaps are linear in log."""
+    tex = prep.texel_mm
+    step = 0.25 * tex if step is None else step
+    grid = np.arange(0.0, r_max + step, step)
+    keys = np.array(sorted(int(k) for k in responses), np.int64)
+    pts = np.empty((len(keys), 3))
+    logs = np.empty((len(keys), len(grid), 3))
+    h = np.maximum(0.5 * tex, 0.1 * grid)
+    for n, k in enumerate(keys):
+        r = np.asarray(responses[k], float)
+        if spot_patches and k in spot_patches:
+            pt, idx, val = spot_patches[k]
+            pt = np.asarray(pt, float)
+            dp = np.linalg.norm(prep.ext_point[np.asarray(idx, np.int64)] - pt, axis=1)
+            vp = np.asarray(val, float)
+        else:
+            pt = prep.vertices[k]
+            dp, vp = np.zeros(0), np.zeros((0, 3))
+        dv = np.linalg.norm(prep.vertices - pt, axis=1)
+        d = np.r_[dp, dv]
+        y = np.concatenate([vp, r])
+        ok = np.isfinite(y).all(axis=1) & (d <= r_max + 3 * h[-1])
+        d, y = d[ok], y[ok]
+        pts[n] = pt
+        m = fits.get(int(k))
+        model = np.log(np.maximum(m(grid), 1e-300)) if m is not None else None
+        if len(d) == 0:
+            logs[n] = model if model is not None else np.log(1e-300)
+            continue
+        w = np.exp(-0.5 * ((d[None] - grid[:, None]) / h[:, None]) ** 2)  # (G, n)
+        sw = w.sum(1)
+        mean = (w @ y) / np.maximum(sw, 1e-300)[:, None]
+        reach = (sw > 0.05) & (mean > 0).all(axis=1) & (grid >= d.min())
+        prof = np.log(np.where(reach[:, None], np.maximum(mean, 1e-300), 1.0))
+        if model is not None and reach.any():
+            # shape from m(d) where the data do not reach, joined at the nearest reached point
+            first, last = np.flatnonzero(reach)[[0, -1]]
+            prof[:first] = prof[first]
+            prof[last + 1 :] = model[last + 1 :] + (prof[last] - model[last])
+            gaps = ~reach
+            gaps[:first] = gaps[last + 1 :] = False
+            if gaps.any():  # interior gaps: linear in log between reached neighbours
+                for c in range(3):
+                    prof[gaps, c] = np.interp(grid[gaps], grid[reach], prof[reach, c])
+        elif reach.any():
+            for c in range(3):
+                prof[~reach, c] = np.interp(grid[~reach], grid[reach], prof[reach, c])
+        logs[n] = prof
+    if len(keys) > 1:
+        from scipy.spatial import cKDTree
+
+        spacing = float(np.median(cKDTree(pts).query(pts, k=2)[0][:, 1]))
+    else:
+        spacing = float(r_max)
+    return SpotProfiles(keys, pts, grid, logs, spacing)
+
+
+def trend_matrix(
+    prep: PreparedMesh, profiles: SpotProfiles, floor: float
+) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """The log-YU′V′ trend: T (V, V, 3), T_ck = ½(G_c + G_k)(|v_c − v_k|) with G_c the spots'
+    radial profiles carried to vertex c (:meth:`SpotProfiles.at`), and per spot k the same
+    about its sub-vertex spot point p_k, ½(G_k + G_j)(|p_k − v_j|) (V, 3): what the measured
+    row of spot k is divided by, so that its residual is centred where the light entered."""
+    v = prep.vertices
+    nv = len(v)
+    prof = profiles.at(v)  # (V, G, 3)
+    t = np.empty((nv, nv, 3))
+    for c in range(nv):
+        d = np.linalg.norm(v - v[c], axis=1)
+        t[c] = rgb_to_log_yuv(profiles.evaluate(np.repeat(prof[c][None], nv, 0), d), floor)
+    t = 0.5 * (t + np.swapaxes(t, 0, 1))
+    spot_rows = {}
+    for k, p in zip(profiles.keys, profiles.points, strict=True):
+        d = np.linalg.norm(v - p, axis=1)
+        own = rgb_to_log_yuv(profiles.evaluate(np.repeat(prof[k][None], nv, 0), d), floor)
+        other = rgb_to_log_yuv(profiles.evaluate(prof, d), floor)
+        spot_rows[int(k)] = 0.5 * (own + other)
+    return t, spot_rows
+
+
+def profile_response(
+    prep: PreparedMesh,
+    profiles: SpotProfiles,
+    corrections: list[tuple[np.ndarray, np.ndarray]],
+    supersample: int = 3,
+    clamp: tuple[float, float] = (0.5, 2.0),
+):
+    """``(o, s) -> (P, 3)``: C(o) ∫_{S(s)} G_o(|x_o − y|) dy, the texel-to-texel response of
+    the local term, with G_o the spots' radial profiles carried to texel o
+    (:meth:`SpotProfiles.at`) and C the correction texture (the geometric mean over the spots
+    covering a texel of data / profile, clamped, 1 where uncovered; none: C = 1)."""
+    from .synthetic import texel_jacobians
+
+    nc = prep.n_core
+    prof = profiles.at(prep.ext_point[:nc])  # (Nc, G, 3)
+    logc = np.zeros((nc, 3))
+    cnt = np.zeros(nc)
+    for idx, c in corrections:
+        core = idx < nc
+        np.add.at(logc, idx[core], np.log(np.clip(c[core], *clamp)))
+        np.add.at(cnt, idx[core], 1.0)
+    C = np.exp(logc / np.maximum(cnt, 1)[:, None])
+    jac = texel_jacobians(prep)
+    m = int(supersample)
+    t = (np.arange(m) + 0.5) / m - 0.5
+    sub = np.stack(np.meshgrid(t, t, indexing="xy"), -1).reshape(-1, 2)
+    ep, area = prep.ext_point, prep.ext_area
+
+    def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
+        acc = np.zeros((len(o), 3))
+        base = ep[s] - ep[o]
+        po = prof[o]
+        for dx, dy in sub:
+            r = np.linalg.norm(base + jac[s, :, 0] * dx + jac[s, :, 1] * dy, axis=1)
+            acc += profiles.evaluate(po, r)
+        return acc * (area[s] / len(sub))[:, None] * C[o]
+
+    return response, {"spots": len(profiles.keys), "corrected_texels": int((cnt > 0).sum())}
+
+
+def _profile_corrections(prep, profiles: SpotProfiles, spot_patches) -> list:
+    """Per spot patch: (texel indices, data / own profile) for the correction texture C."""
+    out = []
+    row = {int(k): n for n, k in enumerate(profiles.keys)}
+    for k, (pt, idx, val) in (spot_patches or {}).items():
+        idx = np.asarray(idx, np.int64)
+        val = np.asarray(val, float)
+        ok = np.isfinite(val).all(axis=1) & (val > 0).all(axis=1)
+        d = np.linalg.norm(prep.ext_point[idx[ok]] - np.asarray(pt, float), axis=1)
+        n = row[int(k)]
+        g = profiles.evaluate(np.repeat(profiles.log_values[n][None], len(d), 0), d)
+        out.append((idx[ok], val[ok] / np.maximum(g, 1e-300)))
+    return out
+
+
 # --------------------------------------------------------------------------- the model
 def build_from_responses(
     prep: PreparedMesh,
@@ -506,20 +718,48 @@ def build_from_responses(
     xi_mm: tuple[float, float] = (3.0, 1.0),
     n_ls: int = 400,
     n_median: int = 20,
+    local: str = "profile",
+    correction_texture: bool = False,
 ) -> HierarchicalBSSRDF:
     """The hierarchical BSSRDF from measured responses (module docstring for every input and
-    convention). ``info["global"]`` holds the interpolation and sparsity figures."""
+    convention). ``info["global"]`` holds the interpolation and sparsity figures.
+
+    ``local``: ``"profile"`` (default) — the near field of every row and the texel response of
+    the local term from the spots' non-parametric radial profiles (:func:`spot_profiles`;
+    m(d) fills below and beyond the data); ``"two_exponential"`` — the thesis' m(d) alone, with
+    the rows' near field left to the §7.6.2 interpolation (a lower accuracy where the data are
+    not continuous below the vertex spacing: docs/translucency-model.md).
+
+    ``correction_texture``: the thesis' multiplicative texture C (data / profile on the patch
+    texels) on the local term. It holds surface detail the profile cannot; it also holds every
+    per-spot measurement error (speckle, resampling, the spot's offset), and on the simulated
+    objects (no surface detail) it doubled the relit error (docs/translucency-model.md), so it
+    is off by default."""
     if eta <= 1.0:
         raise BadInput(f"measured translucency: eta = {eta}: expected > 1")
-    R, ginfo = interpolate_R(prep, responses, n_ls=n_ls, n_median=n_median)
+    if local not in ("profile", "two_exponential"):
+        raise BadInput(f"measured translucency: local = {local!r}: 'profile' or 'two_exponential'")
+    fits, points, corr = _spot_fits(prep, responses, spot_patches, *xi_mm)
+    profiles = None
+    if local == "profile":
+        ext = prep.vertices.max(0) - prep.vertices.min(0)
+        profiles = spot_profiles(prep, responses, spot_patches, fits, float(np.linalg.norm(ext)))
+    R, ginfo = interpolate_R(prep, responses, n_ls=n_ls, n_median=n_median, trend=profiles)
     F = R * (prep.fan_area / 3.0)[:, None, None]  # F_kj = A_k/3 R_kj (row = input)
     indptr, indices, data, sinfo = sparse_F0(F, drop_fraction)
     ginfo.update(sinfo)
     nv = prep.n_vertices
     lookup = F0Lookup(indptr, indices, data.astype(np.float64), nv)
     T_rho, T_vertex = modulation_texture(prep, R, far_texels)
-    fits, points, corr = _spot_fits(prep, responses, spot_patches, *xi_mm)
-    resp, linfo = local_response(prep, fits, points, corr)
+    if profiles is not None:
+        corrections = (
+            _profile_corrections(prep, profiles, spot_patches) if correction_texture else []
+        )
+        resp, linfo = profile_response(prep, profiles, corrections)
+    else:
+        resp, linfo = local_response(prep, fits, points, corr if correction_texture else [])
+    linfo["mode"] = local
+    linfo["correction_texture"] = bool(correction_texture)
     dual = dual_weights(prep, dual_method)
     w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
     k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
