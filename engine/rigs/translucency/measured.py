@@ -542,14 +542,15 @@ class SpotProfiles:
         w /= w.sum(1, keepdims=True)
         return np.einsum("qn,qngc->qgc", w, self.log_values[i])
 
-    def evaluate(self, log_prof: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """(Q, 3) values of (Q, G, 3) log profiles at distances ``d`` (Q,) (linear in log)."""
+    def evaluate(self, table: np.ndarray, rows, d: np.ndarray) -> np.ndarray:
+        """(Q, 3) values of the log profiles ``table[rows]`` ((R, G, 3) indexed by ``rows``
+        (Q,), or ``None`` for a (Q, G, 3) table) at distances ``d`` (Q,), linear in log."""
         g = self.grid
         t = np.clip(np.asarray(d, float), g[0], g[-1])
         j = np.clip(np.searchsorted(g, t) - 1, 0, len(g) - 2)
         f = ((t - g[j]) / (g[j + 1] - g[j]))[:, None]
-        q = np.arange(len(t))
-        return np.exp((1 - f) * log_prof[q, j] + f * log_prof[q, j + 1])
+        q = np.arange(len(t)) if rows is None else np.asarray(rows)
+        return np.exp((1 - f) * table[q, j] + f * table[q, j + 1])
 
 
 def spot_profiles(
@@ -639,13 +640,13 @@ def trend_matrix(
     t = np.empty((nv, nv, 3))
     for c in range(nv):
         d = np.linalg.norm(v - v[c], axis=1)
-        t[c] = rgb_to_log_yuv(profiles.evaluate(np.repeat(prof[c][None], nv, 0), d), floor)
+        t[c] = rgb_to_log_yuv(profiles.evaluate(prof, np.full(nv, c), d), floor)
     t = 0.5 * (t + np.swapaxes(t, 0, 1))
     spot_rows = {}
     for k, p in zip(profiles.keys, profiles.points, strict=True):
         d = np.linalg.norm(v - p, axis=1)
-        own = rgb_to_log_yuv(profiles.evaluate(np.repeat(prof[k][None], nv, 0), d), floor)
-        other = rgb_to_log_yuv(profiles.evaluate(prof, d), floor)
+        own = rgb_to_log_yuv(profiles.evaluate(prof, np.full(nv, k), d), floor)
+        other = rgb_to_log_yuv(profiles.evaluate(prof, None, d), floor)
         spot_rows[int(k)] = 0.5 * (own + other)
     return t, spot_rows
 
@@ -681,10 +682,9 @@ def profile_response(
     def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
         acc = np.zeros((len(o), 3))
         base = ep[s] - ep[o]
-        po = prof[o]
         for dx, dy in sub:
             r = np.linalg.norm(base + jac[s, :, 0] * dx + jac[s, :, 1] * dy, axis=1)
-            acc += profiles.evaluate(po, r)
+            acc += profiles.evaluate(prof, o, r)
         return acc * (area[s] / len(sub))[:, None] * C[o]
 
     return response, {"spots": len(profiles.keys), "corrected_texels": int((cnt > 0).sum())}
@@ -700,7 +700,7 @@ def _profile_corrections(prep, profiles: SpotProfiles, spot_patches) -> list:
         ok = np.isfinite(val).all(axis=1) & (val > 0).all(axis=1)
         d = np.linalg.norm(prep.ext_point[idx[ok]] - np.asarray(pt, float), axis=1)
         n = row[int(k)]
-        g = profiles.evaluate(np.repeat(profiles.log_values[n][None], len(d), 0), d)
+        g = profiles.evaluate(profiles.log_values, np.full(len(d), n), d)
         out.append((idx[ok], val[ok] / np.maximum(g, 1e-300)))
     return out
 
