@@ -20,6 +20,7 @@ _KINDS = {
     "slanted_edge": ".slanted_edge",
     "light_source": ".light_source",
     "gonio_brdf": ".gonio_brdf",
+    "translucency": ".translucency",
 }
 _checked: dict[str, ModuleType] = {}
 
