@@ -86,17 +86,34 @@ def _spots(vertices, faces, fan_area, columns, edge) -> list[_Spot]:
     return out
 
 
-def _predict(spot: _Spot, sp: float, sa: float, eta: float, n_vertices: int) -> np.ndarray:
-    pred = np.zeros(n_vertices)
-    pred[spot.far_idx] = dipole_Rd(spot.far_r, sp, sa, eta)
-    if len(spot.near_idx):
+class _Pairs:
+    """All spots' scoring at once: point values far, fan averages near, in one flat array
+    (spot-major, ``S·V``)."""
+
+    def __init__(self, spots: list[_Spot], n_vertices: int):
+        off = np.arange(len(spots)) * n_vertices
+        self.size = len(spots) * n_vertices
+        self.far_at = np.concatenate([o + s.far_idx for o, s in zip(off, spots)])
+        self.far_r = np.concatenate([s.far_r for s in spots])
+        near_at = [o + s.near_idx for o, s in zip(off, spots)]
+        starts = np.cumsum([0] + [len(x) for x in near_at])[:-1]
+        self.near_at = np.concatenate(near_at)
+        self.near_norm = np.concatenate([s.near_norm for s in spots])
+        self.near_owner = np.concatenate(
+            [st + s.near_owner for st, s in zip(starts, spots)]
+        ).astype(np.int64)
+        self.near_r = np.concatenate([s.near_r for s in spots])
+        self.near_w = np.concatenate([s.near_w for s in spots])
+
+    def predict(self, sp: float, sa: float, eta: float) -> np.ndarray:
+        pred = np.zeros(self.size)
+        pred[self.far_at] = dipole_Rd(self.far_r, sp, sa, eta)
         acc = np.bincount(
-            spot.near_owner,
-            spot.near_w * dipole_Rd(spot.near_r, sp, sa, eta),
-            minlength=len(spot.near_idx),
-        )
-        pred[spot.near_idx] = acc / spot.near_norm
-    return pred
+            self.near_owner, self.near_w * dipole_Rd(self.near_r, sp, sa, eta),
+            minlength=len(self.near_at),
+        )  # fmt: skip
+        pred[self.near_at] = acc / self.near_norm
+        return pred
 
 
 def fit_dipole(
@@ -105,6 +122,7 @@ def fit_dipole(
     fan_area: np.ndarray,
     columns: list[tuple[np.ndarray, np.ndarray]],
     eta: float,
+    objective: str = "energy",
 ) -> dict:
     """The best-fit homogeneous dipole to measured ``columns`` [(spot point (3,), column
     (V, 3) per unit entering power, NaN unseen)] (module docstring). Returns
@@ -128,6 +146,8 @@ def fit_dipole(
     centres = 0.5 * (edges[1:] + edges[:-1])
     bin_of = np.clip(np.digitize(r_all, edges) - 1, 0, BINS - 1)
     meas_all = np.concatenate([s.measured for s in spots])  # (S·V, 3)
+    pairs = _Pairs(spots, nv)
+    area = np.tile(np.asarray(fan_area, float) / 3.0, len(spots))  # the hat's area per pair
 
     sp_out, sa_out, log_rms = [], [], []
     meas_curve = np.full((BINS, 3), np.nan)
@@ -148,9 +168,15 @@ def fit_dipole(
         wgt = 1.0 / np.sqrt(se[use] ** 2 + SE_FLOOR**2)
         meas_curve[use, c] = mean[use]
 
-        def residual(theta, c=c, ok=ok, b=b, cnt=cnt, use=use, wgt=wgt, mean=mean):
+        a_ok = area[ok]
+        e_meas = np.bincount(b, y * a_ok, minlength=BINS)
+        e_tot = max(float(e_meas.sum()), 1e-300)
+
+        def residual(theta, ok=ok, b=b, cnt=cnt, use=use, wgt=wgt, mean=mean, a_ok=a_ok):
             sp, sa = np.exp(theta)
-            pred = np.concatenate([_predict(s, sp, sa, eta, nv) for s in spots])[ok]
+            pred = pairs.predict(sp, sa, eta)[ok]
+            if objective == "energy":
+                return (np.bincount(b, pred * a_ok, minlength=BINS) - e_meas) / e_tot
             pm = np.bincount(b, pred, minlength=BINS) / np.maximum(cnt, 1)
             return wgt * (np.log(np.maximum(pm[use], 1e-300)) - np.log(mean[use]))
 
@@ -167,10 +193,10 @@ def fit_dipole(
         sp, sa = np.exp(sol.x)
         sp_out.append(float(sp))
         sa_out.append(float(sa))
-        log_rms.append(float(np.sqrt(np.mean((sol.fun / wgt) ** 2))))
-        pred = np.concatenate([_predict(s, sp, sa, eta, nv) for s in spots])[ok]
+        pred = pairs.predict(sp, sa, eta)[ok]
         pm = np.bincount(b, pred, minlength=BINS) / np.maximum(cnt, 1)
         dip_curve[use, c] = pm[use]
+        log_rms.append(float(np.sqrt(np.mean(np.log(pm[use] / mean[use]) ** 2))))
     return {
         "sigma_s_prime_per_mm": sp_out,
         "sigma_a_per_mm": sa_out,

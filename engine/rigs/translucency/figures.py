@@ -59,6 +59,14 @@ FIGURE_SPECS = (
         cap_abs=0.02,  # the simulator agrees to 0.3 % at 200k paths; 2 points is a bug
     ),
     FigureSpec(
+        "dipole_fit_sigma_tr_error",
+        "1",
+        "largest |σtr fitted / σtr true − 1| of the best-fit dipole (homogeneous media)",
+        floor_abs=0.02,
+        cap_abs=0.05,  # 5 % of the diffusion length
+        cap_rel=0.25,
+    ),
+    FigureSpec(
         "vertices_unseen_fraction",
         "1",
         "vertices no view saw validly for any spot (left out of every column)",
@@ -87,6 +95,10 @@ def scene_figures(validation: dict) -> dict[str, float]:
         )
     if "simulator_vs_volpath_rel_rms" in v:
         out["simulator_vs_volpath_rel_rms"] = float(v["simulator_vs_volpath_rel_rms"])
+    if "dipole_fit_sigma_tr_rel_error" in v:
+        out["dipole_fit_sigma_tr_error"] = float(
+            max(abs(x) for x in v["dipole_fit_sigma_tr_rel_error"])
+        )
     out["vertices_unseen_fraction"] = float(v["vertices_unseen_fraction"])
     out["spot_offset_median_mm"] = float(v["spot_offset_median_mm"])
     return out

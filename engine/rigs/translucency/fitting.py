@@ -3,9 +3,9 @@
 Per spot frame (``stages.read_frame``): :func:`.capture.find_spot` (the spot's surface point and
 nearest vertex), :func:`.capture.resample_to_vertices` (a column of F, NaN where unseen), divided
 by the beam's entry transmittance ``F_t(θ_i)`` at the found point (the beam's direction from the
-projector calibration) so that it is per unit *entering* power; :func:`.capture.spot_patch` (the
-texels around the spot for the local term); the texels farther than ``xi_far_mm`` for the
-modulation texture. A pixel inside the object's silhouette (the registration image) that is
+projector calibration) so that it is per unit *entering* power; the texels around the spot for
+the local term (the window of :func:`.capture.spot_patch`, resampled through one precomputed
+mapping of every texel); the texels farther than ``xi_far_mm`` for the modulation texture. A pixel inside the object's silhouette (the registration image) that is
 too dark in every exposure counts as 0, a measurement below the camera's floor, not a hole
 (``dark_as_zero``): the holes are what no camera saw. Spots that share a nearest vertex are averaged (the local patch of the one
 nearest the vertex is kept). Then :func:`.measured.build_from_responses` and the model folder
@@ -24,6 +24,7 @@ from ...atomic import write_json
 from ...errors import BadInput
 
 FIT_FILE = "rig_fit.json"
+MIN_PATCH_TEXELS = 12  # of the 7×7 window: fewer and the two-exponential fit is ill-posed
 
 
 def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
@@ -50,24 +51,22 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
     fres, min_cos = fp["fresnel"], fp["min_cos"]
     mapping = cap.prepare_views(cams, geo, None, eta, fres, min_cos)
     nc = prep.n_core
-    far_map = None
-    if fp["modulation_texture"]:
-        far_map = cap.prepare_views(
-            cams, geo, None, eta, fres, min_cos,
-            points=prep.ext_point[:nc], normals=prep.ext_normal[:nc],
-        )  # fmt: skip
+    # every extended texel (core and border) once: a spot's 7×7 window (the local term's
+    # input, §7.7.1, as capture.spot_patch resamples it) and the far texels (T_ρ) are subsets
+    ext_map = cap.prepare_views(
+        cams, geo, None, eta, fres, min_cos, points=prep.ext_point, normals=prep.ext_normal
+    )
     masks = None
     if fp["dark_as_zero"]:
         masks = [view["valid"].all(axis=-1) for view in read_frame(capture, "registration")]
-    n, h = prep.atlas_px, fp["patch_half"]
-    ext_img = prep.ext_index_image
+    h = fp["patch_half"]
     sums: dict[int, np.ndarray] = {}
     counts: dict[int, np.ndarray] = {}
     patches: dict[int, tuple] = {}
     patch_dist: dict[int, float] = {}
     far: dict[int, list] = {}
     per_spot: list[tuple[np.ndarray, np.ndarray]] = []
-    found, missed = [], []
+    found, missed, grazing = [], [], []
     frames = [r for r in capture.frames if r.get("type") == "spot"]
     if not frames:
         raise BadInput(f"{capture.root}: the capture has no laser spot frames")
@@ -87,7 +86,10 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
         fv = prep.faces[spot["face"]]
         nrm = (np.asarray(spot["barycentric"])[:, None] * geo.vertex_normals[fv]).sum(0)
         nrm /= np.linalg.norm(nrm)
-        cos_i = float(np.clip(-np.asarray(beam["direction"]) @ nrm, 0.05, 1.0))
+        cos_i = float(-np.asarray(beam["direction"]) @ nrm)
+        if cos_i < min_cos:  # the beam grazes the found point: its entry power is unknown
+            grazing.append(int(rec["spot"]))
+            continue
         t = float(cap.exit_transmittance(cos_i, eta, fres))
         col = cap.resample_to_vertices(imgs, cams, geo, mapping=mapping) / t
         kv = int(spot["nearest_vertex"])
@@ -95,26 +97,17 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
         sums[kv] = sums.get(kv, 0.0) + np.where(fin, col, 0.0)
         counts[kv] = counts.get(kv, 0) + fin
         per_spot.append((p, col))
-        sp = cap.spot_patch(imgs, cams, prep, spot, half=h, eta=eta, fresnel=fres, min_cos=min_cos)
-        rc, cc = sp["texel"]
-        ids, vals = [], []
-        for a in range(-h, h + 1):
-            for b in range(-h, h + 1):
-                r, c = rc + a, cc + b
-                val = sp["values"][a + h, b + h]
-                if 0 <= r < n and 0 <= c < n and ext_img[r, c] >= 0:
-                    if np.all(np.isfinite(val)) and np.all(val > 0):
-                        ids.append(int(ext_img[r, c]))
-                        vals.append(val / t)
+        tex = cap.resample_to_vertices(imgs, cams, geo, mapping=ext_map) / t
+        ids = _window(prep, spot, h)
+        ids = ids[np.isfinite(tex[ids]).all(axis=1) & (tex[ids] > 0).all(axis=1)]
         dist = float(np.linalg.norm(p - prep.vertices[kv]))
-        if len(ids) >= 4 and dist < patch_dist.get(kv, np.inf):
-            patches[kv] = (p, np.asarray(ids, np.int64), np.asarray(vals, float))
+        if len(ids) >= MIN_PATCH_TEXELS and dist < patch_dist.get(kv, np.inf):
+            patches[kv] = (p, ids, tex[ids])
             patch_dist[kv] = dist
-        if far_map is not None:
-            tv = cap.resample_to_vertices(imgs, cams, geo, mapping=far_map) / t
+        if fp["modulation_texture"]:
             d = np.linalg.norm(prep.ext_point[:nc] - p, axis=1)
-            keep = np.flatnonzero((d >= fp["xi_far_mm"]) & np.isfinite(tv).all(axis=1))
-            far.setdefault(kv, []).append((keep, tv[keep]))
+            keep = np.flatnonzero((d >= fp["xi_far_mm"]) & np.isfinite(tex[:nc]).all(axis=1))
+            far.setdefault(kv, []).append((keep, tex[keep]))
         found.append(
             {
                 "spot": int(rec["spot"]),
@@ -162,6 +155,7 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
         "spots": len(frames),
         "spots_found": len(found),
         "spots_missed": missed,
+        "spots_grazing": grazing,
         "columns": len(responses),
         "patches": len(patches),
         "vertices": prep.n_vertices,
@@ -186,3 +180,15 @@ def fit_capture(capture, model_dir: Path, progress, rig: dict) -> dict:
     )
     progress.update(1.0, "model written")
     return summary
+
+
+def _window(prep, spot: dict, half: int) -> np.ndarray:
+    """Extended-texel indices of the (2·half + 1)² window around the spot's nearest texel, as
+    :func:`.capture.spot_patch` places it (the barycentric blend of its face's atlas UVs)."""
+    atlas, n = prep.atlas, prep.atlas_px
+    uv = (atlas.uv[atlas.faces[int(spot["face"])]] * np.asarray(spot["barycentric"])[:, None]).sum(0)
+    r0, c0 = int(round((1.0 - uv[1]) * n - 0.5)), int(round(uv[0] * n - 0.5))
+    rr, cc = np.meshgrid(np.arange(r0 - half, r0 + half + 1), np.arange(c0 - half, c0 + half + 1))
+    inside = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+    idx = prep.ext_index_image[rr[inside], cc[inside]]
+    return idx[idx >= 0]

@@ -57,7 +57,7 @@ def object_mesh(rig: dict, root: Path | None = None) -> tuple[np.ndarray, np.nda
     obj = rig["object"]
     key = json.dumps([obj, str(_mesh_root(rig, root)) if obj["preset"] == "mesh" else ""])
     if key not in _MESH_CACHE:
-        from .mesh_prep import check_closed_manifold, simplify
+        from .mesh_prep import check_closed_manifold, simplify, triangle_areas
         from .objects import build_object
 
         if obj["preset"] == "mesh":
@@ -72,11 +72,26 @@ def object_mesh(rig: dict, root: Path | None = None) -> tuple[np.ndarray, np.nda
                     "planned, from the current folder: use an absolute path to be independent "
                     "of it)"
                 )
-        v, f = build_object(rig, _mesh_root(rig, root))
-        v, f = simplify(v, f, obj["target_vertices"])
-        check_closed_manifold(
-            v, f, f"[object] {obj['preset']} (simplified to {len(v)} vertices)"
-        )
+        v0, f0 = build_object(rig, _mesh_root(rig, root))
+        target = obj["target_vertices"]
+        # quadric decimation can leave a non-manifold edge at some targets (a box's corners):
+        # a few nearby targets are tried, deterministically, before giving up
+        for factor in (1.0, 0.98, 1.02, 0.95, 1.05):
+            v, f = simplify(v0, f0, max(4, int(round(target * factor))))
+            try:
+                check_closed_manifold(v, f, f"[object] {obj['preset']}")
+                if (triangle_areas(v, f) <= 1e-9 * obj["size_mm"] ** 2).any():
+                    raise BadInput(f"[object] {obj['preset']}: degenerate (zero-area) faces")
+                break
+            except BadInput:
+                if len(v) == len(v0):
+                    raise
+        else:
+            raise BadInput(
+                f"[object] {obj['preset']}: simplified to about {target} vertices the mesh is "
+                "no longer a closed manifold without degenerate faces: choose another "
+                "target_vertices (or subdivisions)"
+            )
         if len(_MESH_CACHE) > 8:
             _MESH_CACHE.clear()
         _MESH_CACHE[key] = (v, f)
@@ -453,17 +468,21 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
         walk_seed = int(
             np.random.default_rng([rig["seed"], RNG_TRANSPORT, index]).integers(2**31 - 1)
         )
-        b = transport.impulse_response(
-            s.tmesh,
-            s.medium,
-            sp["point_mm"],
-            sp["direction"],
-            rig["laser"]["paths_per_spot"],
-            walk_seed,
-            variant=variant,
-            progress=lambda f, m: prog(0.8 * f, m),
-            cancelled=cancelled,
-        )
+        painted = getattr(s.medium, "opaque_faces", None)
+        if painted is not None and painted[int(sp["face"])]:
+            b = np.zeros((len(s.vertices), 3))  # the beam hits the paint: nothing enters
+        else:
+            b = transport.impulse_response(
+                s.tmesh,
+                s.medium,
+                sp["point_mm"],
+                sp["direction"],
+                rig["laser"]["paths_per_spot"],
+                walk_seed,
+                variant=variant,
+                progress=lambda f, m: prog(0.8 * f, m),
+                cancelled=cancelled,
+            )
         check_cancel(cancelled)
         views = cap.render_laser_images(
             s.geo, None, b, s.cameras, camera_model(rig), exposure_times(rig), rng,
@@ -538,37 +557,58 @@ def report(capture, model_dir, validation: dict, report_dir) -> str:
 
 
 SIZES = {
-    # test: the regression tests (a few seconds a scene); demo: `make demo` (at most ~40 s a
-    # scene: the whole demo stays near 20 minutes on 2 cores); full: the rig as written.
-    # spacing: the spot spacing as a fraction of size_mm (about 50 / 130 spots on 4 / 6
-    # turntable positions), never below 1.3 mesh edges.
+    # test: the regression tests (seconds a scene); demo: `make demo` (at most ~40 s a scene:
+    # the whole demo stays near 20 minutes on 2 cores); full: the rig as written. ``spots``:
+    # the spot spacing is widened until about this many laser spots remain (never below 1.3
+    # mesh edges).
     "test": {
         "subdivisions": 4,
         "vertices": 450,
         "views": 6,
         "px": 48,
-        "paths": 2000,
-        "spacing": 0.2,
+        "paths": 1200,
+        "spots": 50,
         "turntable": 4,
-        "truth_paths": 40000,
+        "truth_paths": 20000,
         "volpath_spp": 16,
         "volpath_paths": 20000,
         "image_px": 64,
     },
     "demo": {
         "subdivisions": 5,
-        "vertices": 1200,
-        "views": 12,
-        "px": 96,
-        "paths": 4000,
-        "spacing": 0.12,
+        "vertices": 700,
+        "views": 8,
+        "px": 80,
+        "paths": 3000,
+        "spots": 90,
         "turntable": 6,
-        "truth_paths": 100000,
-        "volpath_spp": 32,
-        "volpath_paths": 40000,
+        "truth_paths": 60000,
+        "volpath_spp": 64,
+        "volpath_paths": 80000,
         "image_px": 128,
     },
 }
+
+
+def expected_spots(rig: dict, vertices: np.ndarray, faces: np.ndarray, spacing_mm: float) -> float:
+    """About how many spots :func:`.capture.laser_spots` finds: per turntable angle the area of
+    the faces turned towards the projector, projected on its aim plane, over spacing² (an
+    over-estimate for concave objects, whose front faces hide each other)."""
+    from .capture import turntable_angles
+
+    tri = vertices[faces]
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]) * 0.5  # area-weighted normals
+    pos = np.asarray(projector_pose(rig)["position_mm"], float)
+    total = 0.0
+    for deg in turntable_angles(rig["laser"]["turntable_positions"]):
+        a = math.radians(-deg)
+        p = (
+            np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+            @ pos
+        )
+        d = p / np.linalg.norm(p)
+        total += float(np.clip(cr @ d, 0.0, None).sum())
+    return total / spacing_mm**2
 
 
 def resize(rig: dict, size: str) -> dict:
@@ -579,19 +619,23 @@ def resize(rig: dict, size: str) -> dict:
     o, la, c, v = out["object"], out["laser"], out["camera"], out["validation"]
     o["subdivisions"] = min(o["subdivisions"], s["subdivisions"])
     o["target_vertices"] = min(o["target_vertices"], s["vertices"])
+    if o["preset"] == "slab":  # decimating a flat grid leaves degenerate faces: no need
+        while o["subdivisions"] > 1 and 6 * 4 ** (o["subdivisions"] - 1) + 2 > o["target_vertices"]:
+            o["subdivisions"] -= 1
     c["views"] = min(c["views"], s["views"])
     scale = min(1.0, s["px"] / max(c["width_px"], c["height_px"]))
     c["width_px"] = max(8, int(round(c["width_px"] * scale)))
     c["height_px"] = max(8, int(round(c["height_px"] * scale)))
     la["paths_per_spot"] = min(la["paths_per_spot"], s["paths"])
     la["turntable_positions"] = min(la["turntable_positions"], s["turntable"])
-    spacing = max(la["spot_spacing_mm"], s["spacing"] * o["size_mm"])
     try:
         vv, ff = object_mesh(out)
-        spacing = max(spacing, 1.3 * median_edge_mm(vv, ff))
     except BadInput:  # a mesh file not found from here: the check says so later
         pass
-    la["spot_spacing_mm"] = round(spacing, 4)
+    else:
+        n = expected_spots(out, vv, ff, la["spot_spacing_mm"])
+        spacing = la["spot_spacing_mm"] * max(1.0, math.sqrt(n / s["spots"]))
+        la["spot_spacing_mm"] = round(max(spacing, 1.3 * median_edge_mm(vv, ff)), 4)
     v["truth_paths"] = min(v["truth_paths"], s["truth_paths"])
     v["volpath_spp"] = min(v["volpath_spp"], s["volpath_spp"])
     v["volpath_paths"] = min(v["volpath_paths"], s["volpath_paths"])

@@ -109,6 +109,12 @@ def dipole_rd(sigma_s_prime, sigma_a, eta: float):
     return lambda r: dipole_Rd(np.asarray(r, float)[..., None], sp, sa, eta)
 
 
+def _sigma_tr(sigma_s_prime, sigma_a) -> np.ndarray:
+    """The effective transport coefficient √(3 σa σ′t) (mm⁻¹): the dipole's far-field decay."""
+    sp, sa = np.asarray(sigma_s_prime, float), np.asarray(sigma_a, float)
+    return np.sqrt(3.0 * sa * (sa + sp))
+
+
 def volpath_check(medium, vt: dict, seed: int, variant: str | None = None) -> dict:
     """The simulator against Mitsuba's ``volpath`` (:mod:`.checks`): radiance straight up from
     an index-matched slab of the medium under unit irradiance, per channel."""
@@ -263,6 +269,9 @@ def validate_model(capture, model_dir: Path, progress) -> dict:
         spot_offset_median_mm=summary["spot_offset_median_mm"],
     )
     if homogeneous:
+        fit_tr = _sigma_tr(dfit["sigma_s_prime_per_mm"], dfit["sigma_a_per_mm"])
+        true_tr = _sigma_tr(s.base.sigma_s_prime_per_mm, s.base.sigma_a_per_mm)
+        out["dipole_fit_sigma_tr_rel_error"] = (fit_tr / true_tr - 1.0).round(6).tolist()
         progress.update(0.85, "simulator vs Mitsuba volpath (index-matched slab)")
         check = volpath_check(s.base, vt, rig["seed"])
         out["simulator_vs_volpath_rel_rms"] = check["rel_rms"]
