@@ -93,14 +93,14 @@ class _Pairs:
     def __init__(self, spots: list[_Spot], n_vertices: int):
         off = np.arange(len(spots)) * n_vertices
         self.size = len(spots) * n_vertices
-        self.far_at = np.concatenate([o + s.far_idx for o, s in zip(off, spots)])
+        self.far_at = np.concatenate([o + s.far_idx for o, s in zip(off, spots, strict=True)])
         self.far_r = np.concatenate([s.far_r for s in spots])
-        near_at = [o + s.near_idx for o, s in zip(off, spots)]
+        near_at = [o + s.near_idx for o, s in zip(off, spots, strict=True)]
         starts = np.cumsum([0] + [len(x) for x in near_at])[:-1]
         self.near_at = np.concatenate(near_at)
         self.near_norm = np.concatenate([s.near_norm for s in spots])
         self.near_owner = np.concatenate(
-            [st + s.near_owner for st, s in zip(starts, spots)]
+            [st + s.near_owner for st, s in zip(starts, spots, strict=True)]
         ).astype(np.int64)
         self.near_r = np.concatenate([s.near_r for s in spots])
         self.near_w = np.concatenate([s.near_w for s in spots])
@@ -172,7 +172,18 @@ def fit_dipole(
         e_meas = np.bincount(b, y * a_ok, minlength=BINS)
         e_tot = max(float(e_meas.sum()), 1e-300)
 
-        def residual(theta, ok=ok, b=b, cnt=cnt, use=use, wgt=wgt, mean=mean, a_ok=a_ok):
+        def residual(
+            theta,
+            ok=ok,
+            b=b,
+            cnt=cnt,
+            use=use,
+            wgt=wgt,
+            mean=mean,
+            a_ok=a_ok,
+            e_meas=e_meas,
+            e_tot=e_tot,
+        ):
             sp, sa = np.exp(theta)
             pred = pairs.predict(sp, sa, eta)[ok]
             if objective == "energy":

@@ -88,7 +88,12 @@ def scene_figures(validation: dict) -> dict[str, float]:
     v = validation
     out: dict[str, float] = {}
     for name in LIGHTS:
-        for key in ("relit_rel_rms", "dipole_rel_rms", "global_only_rel_rms", "truth_noise_rel_rms"):
+        for key in (
+            "relit_rel_rms",
+            "dipole_rel_rms",
+            "global_only_rel_rms",
+            "truth_noise_rel_rms",
+        ):
             out[f"{name}: {key}"] = float(v[key][name])
         out[f"{name}: relit_power_error"] = float(
             max(abs(x - 1.0) for x in v["relit_power_ratio"][name])

@@ -186,7 +186,9 @@ def _window(prep, spot: dict, half: int) -> np.ndarray:
     """Extended-texel indices of the (2·half + 1)² window around the spot's nearest texel, as
     :func:`.capture.spot_patch` places it (the barycentric blend of its face's atlas UVs)."""
     atlas, n = prep.atlas, prep.atlas_px
-    uv = (atlas.uv[atlas.faces[int(spot["face"])]] * np.asarray(spot["barycentric"])[:, None]).sum(0)
+    uv = (atlas.uv[atlas.faces[int(spot["face"])]] * np.asarray(spot["barycentric"])[:, None]).sum(
+        0
+    )
     r0, c0 = int(round((1.0 - uv[1]) * n - 0.5)), int(round(uv[0] * n - 0.5))
     rr, cc = np.meshgrid(np.arange(r0 - half, r0 + half + 1), np.arange(c0 - half, c0 + half + 1))
     inside = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)

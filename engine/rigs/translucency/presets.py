@@ -117,8 +117,7 @@ PRESETS: dict[str, Preset] = table(
         Preset(
             f"medium_{name}",
             name.replace("_", " ").capitalize(),
-            f"Jensen et al. 2001: σ′s {m['sigma_s_prime']}, σa {m['sigma_a']} mm⁻¹, "
-            f"η {m['eta']}",
+            f"Jensen et al. 2001: σ′s {m['sigma_s_prime']}, σa {m['sigma_a']} mm⁻¹, η {m['eta']}",
             "medium",
             {"medium": {"preset": name}},
         )

@@ -26,7 +26,9 @@ def _view(calib: dict, ld: np.ndarray, name: str, px: int):
     score = dirs @ ld
     cam = cams[int(np.argmax(score) if name == "shadow_edge" else np.argmin(score))]
     fov = cam.fov_x_deg
-    down = np.array([0.0, 0.0, -1.0]) if abs(dirs[0] @ [0, 0, 1]) < 0.999 else np.array([0, -1.0, 0])
+    down = (
+        np.array([0.0, 0.0, -1.0]) if abs(dirs[0] @ [0, 0, 1]) < 0.999 else np.array([0, -1.0, 0])
+    )
     return look_at_camera(cam.position, np.zeros(3), down, px, px, focal_px(px, fov))
 
 
@@ -56,12 +58,15 @@ def difference_images(setup, calib: dict, radiosity: dict, fields: dict, vt: dic
         level = level if level > 0 else 1.0
         fig, axes = plt.subplots(1, 5, figsize=(12.5, 2.9))
         for ax, key, title in zip(
-            axes[:3], ("truth", "model", "dipole"), ("path-traced truth", "model", "dipole")
+            axes[:3],
+            ("truth", "model", "dipole"),
+            ("path-traced truth", "model", "dipole"),
+            strict=True,
         ):
             tone = np.clip(np.nan_to_num(imgs[key], nan=1.0 * level) / level, 0, 1) ** (1 / 2.2)
             ax.imshow(tone)
             ax.set_title(title, fontsize=9)
-        for ax, key in zip(axes[3:], ("model", "dipole")):
+        for ax, key in zip(axes[3:], ("model", "dipole"), strict=True):
             diff = np.mean(imgs[key] - truth, axis=-1) / level
             im = ax.imshow(diff, cmap="RdBu_r", vmin=-DIFF_RANGE, vmax=DIFF_RANGE)
             ax.set_title(f"{key} − truth", fontsize=9)
@@ -86,7 +91,9 @@ def dipole_fit_plot(fit: dict, out: Path) -> Path:
     meas = np.array([[np.nan if x is None else x for x in row] for row in d["measured"]])
     dip = np.array([[np.nan if x is None else x for x in row] for row in d["dipole"]])
     fig, ax = plt.subplots(figsize=(5.0, 3.4))
-    for c, (col, nm) in enumerate(zip(("tab:red", "tab:green", "tab:blue"), (635, 532, 476))):
+    for c, (col, nm) in enumerate(
+        zip(("tab:red", "tab:green", "tab:blue"), (635, 532, 476), strict=True)
+    ):
         ax.plot(r, meas[:, c], "o", color=col, ms=4, label=f"measured {nm} nm")
         ax.plot(r, dip[:, c], "-", color=col, lw=1)
     ax.set_xscale("symlog", linthresh=max(float(r[1]) if len(r) > 1 else 1.0, 1e-3))

@@ -171,11 +171,17 @@ SCHEMA = {
             "bool", False, label="Crack", doc="a thin sheet of low-scattering medium inside"
         ),
         "point_mm": Field(
-            "float_list", [0.0, 0.0, 0.0], **THREE, doc="a point of the crack's plane (object frame)",
+            "float_list",
+            [0.0, 0.0, 0.0],
+            **THREE,
+            doc="a point of the crack's plane (object frame)",
             active_when=_CRACK,
         ),  # fmt: skip
         "normal": Field(
-            "float_list", [1.0, 0.0, 0.0], **THREE, doc="the crack plane's normal",
+            "float_list",
+            [1.0, 0.0, 0.0],
+            **THREE,
+            doc="the crack plane's normal",
             active_when=_CRACK,
         ),  # fmt: skip
         "thickness_mm": Field(
@@ -190,12 +196,20 @@ SCHEMA = {
             active_when=_CRACK,
         ),
         "sigma_s_prime_per_mm": Field(
-            "float_list", [0.05, 0.05, 0.05], min=0.0, **THREE,
-            doc="σ′s of what fills the crack", active_when=_CRACK,
+            "float_list",
+            [0.05, 0.05, 0.05],
+            min=0.0,
+            **THREE,
+            doc="σ′s of what fills the crack",
+            active_when=_CRACK,
         ),  # fmt: skip
         "sigma_a_per_mm": Field(
-            "float_list", [0.001, 0.001, 0.001], min=0.0, **THREE,
-            doc="σa of what fills the crack (> 0)", active_when=_CRACK,
+            "float_list",
+            [0.001, 0.001, 0.001],
+            min=0.0,
+            **THREE,
+            doc="σa of what fills the crack (> 0)",
+            active_when=_CRACK,
         ),  # fmt: skip
     },
     "laser": {

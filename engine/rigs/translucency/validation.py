@@ -214,7 +214,9 @@ def validate_model(capture, model_dir: Path, progress) -> dict:
         lf = fields[name]
         runs = []
         for run in range(2):
-            progress.update(0.1 + 0.35 * (2 * li + run) / 4, f"{name}: path-traced truth {run + 1}/2")
+            progress.update(
+                0.1 + 0.35 * (2 * li + run) / 4, f"{name}: path-traced truth {run + 1}/2"
+            )
             seed = int(np.random.default_rng([rig["seed"], RNG_TRUTH, li, run]).integers(2**31 - 1))
             runs.append(
                 transport.response_to_irradiance(
