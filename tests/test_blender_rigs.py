@@ -281,7 +281,9 @@ def phase(work: str) -> None:
             )
             for path in controls:
                 section, _, key = path.partition(".")
-                for choice in schema[section][key].choices:
+                control = schema[section][key]
+                choices = control.choices or ((False, True) if control.kind == "bool" else ())
+                for choice in choices:
                     setattr(getattr(group, section), key, choice)
                     rig = bridge.rig_dict(group)
                     records: list = []
