@@ -35,7 +35,11 @@ class ACQLAB_OT_translucency_import(Operator):
     bl_label = "Import Translucency Model"
     bl_options = {"REGISTER", "UNDO"}
 
-    directory: StringProperty(subtype="DIR_PATH")  # type: ignore[valid-type]
+    directory: StringProperty(  # type: ignore[valid-type]
+        name="Model folder",
+        description="Translucency model folder to import (model.json, arrays.npz, atlas_mesh.obj)",
+        subtype="DIR_PATH",
+    )
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -84,10 +88,12 @@ class ACQLAB_OT_translucency_output(Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     output: EnumProperty(  # type: ignore[valid-type]
+        name="Output",
+        description="What the object's material shows: the relit model or the Principled SSS fit",
         items=[
             ("MODEL", "Hierarchical BSSRDF", "Emission of the relit model + specular layer"),
             ("PRINCIPLED_SSS", "Principled SSS", "Random-walk subsurface fitted to R_d"),
-        ]
+        ],
     )
 
     @classmethod
