@@ -237,7 +237,8 @@ class Setup:
 
 def _setup_key(rig: dict, root: Path | None, variant: str | None) -> str:
     tables = {k: rig[k] for k in ("object", "medium", "veins", "crack", "laser", "camera")}
-    return json.dumps([tables, rig["seed"], str(_mesh_root(rig, root)), variant], sort_keys=True)
+    where = str(_mesh_root(rig, root)) if rig["object"]["preset"] == "mesh" else ""
+    return json.dumps([tables, rig["seed"], where, variant], sort_keys=True)
 
 
 def setup(rig: dict, root: Path | None = None, variant: str | None = None) -> Setup:
@@ -556,11 +557,14 @@ def report(capture, model_dir, validation: dict, report_dir) -> str:
     return write_report(capture, Path(model_dir), validation, Path(report_dir))
 
 
+N_LS_SMALL = 100
 SIZES = {
     # test: the regression tests (seconds a scene); demo: `make demo` (at most ~40 s a scene:
     # the whole demo stays near 20 minutes on 2 cores); full: the rig as written. ``spots``:
     # the spot spacing is widened until about this many laser spots remain (never below 1.3
-    # mesh edges).
+    # mesh edges). ``n_ls``: the interpolation's least-squares iterations (§7.6.2) are capped
+    # at 100: at these sizes every figure equals the one at 400 to three digits (measured
+    # 2026-12-15 on the sphere, horse and duck scenes) for a quarter of the fit's time.
     "test": {
         "subdivisions": 4,
         "vertices": 450,
@@ -576,15 +580,15 @@ SIZES = {
     },
     "demo": {
         "subdivisions": 5,
-        "vertices": 700,
+        "vertices": 600,
         "views": 8,
-        "px": 80,
-        "paths": 3000,
-        "spots": 90,
+        "px": 64,
+        "paths": 1500,
+        "spots": 70,
         "turntable": 6,
-        "truth_paths": 60000,
-        "volpath_spp": 64,
-        "volpath_paths": 80000,
+        "truth_paths": 30000,
+        "volpath_spp": 32,
+        "volpath_paths": 40000,
         "image_px": 128,
     },
 }
@@ -636,6 +640,7 @@ def resize(rig: dict, size: str) -> dict:
         n = expected_spots(out, vv, ff, la["spot_spacing_mm"])
         spacing = la["spot_spacing_mm"] * max(1.0, math.sqrt(n / s["spots"]))
         la["spot_spacing_mm"] = round(max(spacing, 1.3 * median_edge_mm(vv, ff)), 4)
+    out["fit"]["n_ls"] = min(out["fit"]["n_ls"], N_LS_SMALL)
     v["truth_paths"] = min(v["truth_paths"], s["truth_paths"])
     v["volpath_spp"] = min(v["volpath_spp"], s["volpath_spp"])
     v["volpath_paths"] = min(v["volpath_paths"], s["volpath_paths"])
