@@ -540,3 +540,95 @@ def test_brdf_bust_weights_follow_the_patina(tmp_root):
     v = _brdf("brdf_bust", tmp_root)
     # a map unrelated to the patina would correlate ~0; measured 0.7-0.8 at test size
     assert v["blend_weight_correlation"]["bronze"] > 0.5
+
+
+# --- laser translucency (thesis ch. 7) ------------------------------------------------------
+
+_TRANSLUCENCY_HOMOGENEOUS = ("sphere", "known_answer", "starfruit")
+_TRANSLUCENCY_ALL = ("sphere", "known_answer", "starfruit", "horse", "duck")
+_LIGHTS = ("shadow_edge", "back_light")
+
+
+def _translucency(stem: str, tmp_root) -> dict:
+    return _run_scene(ROOT / "scenes" / f"translucency_{stem}.toml", tmp_root)["validation"]
+
+
+@pytest.mark.parametrize("stem", _TRANSLUCENCY_HOMOGENEOUS)
+def test_translucency_simulator_agrees_with_volpath(stem, tmp_root):
+    # the truth's own check: radiance straight up from an index-matched slab of the scene's
+    # medium, our transport against Mitsuba's volpath, per laser (statistical at test size:
+    # 1-5 % with 1-3 % standard errors; 0.3 % at 200k paths in test_translucency_transport)
+    c = _translucency(stem, tmp_root)["simulator_vs_volpath"]
+    assert c["max_z"] < 4.0, c
+    assert c["rel_rms"] < 0.08, c
+
+
+@pytest.mark.parametrize("stem", _TRANSLUCENCY_ALL)
+def test_translucency_truth_is_precise_enough_to_judge_the_models(stem, tmp_root):
+    v = _translucency(stem, tmp_root)
+    for light in _LIGHTS:
+        # measured 3-6 % at test size (two runs of 20k paths per channel)
+        assert v["truth_noise_rel_rms"][light] < 0.08
+        assert v["truth_noise_rel_rms"][light] < 0.5 * v["dipole_rel_rms"][light]
+
+
+@pytest.mark.parametrize("stem", _TRANSLUCENCY_HOMOGENEOUS)
+def test_translucency_best_fit_dipole_is_the_best_dipole(stem, tmp_root):
+    # the baseline is fitted to the measured columns; on a homogeneous medium it must be at
+    # least as good as the dipole of the true medium itself (measured: sphere 0.12 vs 0.15,
+    # slab 0.21 vs 0.38, starfruit 0.48 vs 1.0 under the shadow edge)
+    v = _translucency(stem, tmp_root)
+    for light in _LIGHTS:
+        assert v["dipole_rel_rms"][light] <= 1.05 * v["dipole_true_medium_rel_rms"][light]
+
+
+def test_translucency_heterogeneous_horse_defeats_a_homogeneous_model(tmp_root):
+    # fig. 7.4 / 7.13: veins and a crack are what a homogeneous dipole cannot show; its best
+    # fit is about twice as far from the truth as on the homogeneous sphere (0.23 vs 0.12)
+    horse, sphere = _translucency("horse", tmp_root), _translucency("sphere", tmp_root)
+    for light in _LIGHTS:
+        assert horse["dipole_rel_rms"][light] > 1.5 * sphere["dipole_rel_rms"][light]
+
+
+@pytest.mark.parametrize("stem", ("sphere", "known_answer", "horse"))
+def test_translucency_local_term_carries_the_near_field(stem, tmp_root):
+    # §7.2: the 7×7 kernels hold the light near the point of incidence; the global term
+    # alone misses it (measured: global term only 0.50-0.97, the model 0.26-0.44)
+    v = _translucency(stem, tmp_root)
+    for light in _LIGHTS:
+        assert v["relit_rel_rms"][light] < 0.8 * v["global_only_rel_rms"][light]
+
+
+def test_translucency_concave_starfruit_leaves_more_unseen(tmp_root):
+    # fig. 7.6: the starfruit's grooves hide surface from every camera (0.20 of the vertices
+    # at test size) where the convex sphere leaves few (0.08)
+    star, sphere = _translucency("starfruit", tmp_root), _translucency("sphere", tmp_root)
+    assert star["vertices_unseen_fraction"] > 1.5 * sphere["vertices_unseen_fraction"]
+    assert sphere["vertices_unseen_fraction"] < 0.15
+
+
+@pytest.mark.xfail(
+    strict=False,
+    reason="the issue's goal, not met yet (measured path, test size, 2026-12-15): relit_rel_rms "
+    "shadow edge / back light: horse 0.34 / 0.37 vs best-fit dipole 0.23 / 0.21; duck 2.4 / "
+    "0.33 vs 1.3 / 0.13 (negative corrected kernels at the shadow edge); sphere 0.26 / 0.25 vs "
+    "0.12 / 0.11 — the measured model's numerics are being fixed",
+)
+@pytest.mark.parametrize("stem", ("horse", "duck"))
+def test_translucency_measured_model_beats_the_dipole_on_heterogeneous_objects(stem, tmp_root):
+    v = _translucency(stem, tmp_root)
+    for light in _LIGHTS:
+        assert v["relit_rel_rms"][light] < v["dipole_rel_rms"][light]
+
+
+@pytest.mark.xfail(
+    strict=False,
+    reason="not met (2026-12-15): the best-fit dipole's σtr is 0.5-0.6 below the known "
+    "medium's at test size (386-vertex slab, 7.5 mm edges against diffusion lengths of 1.4-4 "
+    "mm) and still 0.27-0.41 below at 1538 vertices: the fit matches the energy per distance "
+    "(the better relit baseline), not the fall-off's shape, which the hat average and the "
+    "images' bilinear footprint smear",
+)
+def test_translucency_known_answer_dipole_recovers_the_medium(tmp_root):
+    v = _translucency("known_answer", tmp_root)
+    assert max(abs(x) for x in v["dipole_fit_sigma_tr_rel_error"]) < 0.15
