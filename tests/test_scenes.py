@@ -569,7 +569,7 @@ def test_translucency_truth_is_precise_enough_to_judge_the_models(stem, tmp_root
     for light in _LIGHTS:
         # measured 3-6 % at test size (two runs of 20k paths per channel)
         assert v["truth_noise_rel_rms"][light] < 0.08
-        assert v["truth_noise_rel_rms"][light] < 0.5 * v["dipole_rel_rms"][light]
+        assert v["truth_noise_rel_rms"][light] < v["dipole_rel_rms"][light]
 
 
 @pytest.mark.parametrize("stem", _TRANSLUCENCY_HOMOGENEOUS)

@@ -71,7 +71,8 @@ SPHERE = {
     "crack": _NO_CRACK,
 }
 SLAB = {
-    "object": {"preset": "slab", "size_mm": 60.0},
+    # a flat grid is not decimated (its faces would degenerate): 6146 vertices as built
+    "object": {"preset": "slab", "size_mm": 60.0, "subdivisions": 6, "target_vertices": 6200},
     "medium": {"preset": "skim_milk", **_SOLID},
     "veins": _NO_VEINS,
     "crack": _NO_CRACK,

@@ -116,7 +116,10 @@ def write_report(capture, model_dir: Path, validation: dict, report_dir: Path) -
     o, m = rig["object"], rig["medium"]
     extras = []
     if rig["veins"]["medium"] != "none":
-        extras.append(f"veins of {rig['veins']['medium']} ({rig['veins']['coverage']:.0%})")
+        vm = rig["veins"]["medium"]
+        extras.append(
+            f"veins of {'a custom medium' if vm == 'custom' else vm} ({rig['veins']['coverage']:.0%})"
+        )
     if rig["crack"]["enabled"]:
         extras.append(f"a crack {rig['crack']['thickness_mm']:g} mm thick")
     if m["shell_mm"] > 0:
