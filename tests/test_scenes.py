@@ -593,7 +593,7 @@ def test_translucency_heterogeneous_horse_defeats_a_homogeneous_model(tmp_root):
 @pytest.mark.parametrize("stem", ("sphere", "known_answer", "horse"))
 def test_translucency_local_term_carries_the_near_field(stem, tmp_root):
     # §7.2: the 7×7 kernels hold the light near the point of incidence; the global term
-    # alone misses it (measured: global term only 0.50-0.97, the model 0.26-0.44)
+    # alone misses it (measured at test size: global term only 0.38-0.67, the model 0.13-0.35)
     v = _translucency(stem, tmp_root)
     for light in _LIGHTS:
         assert v["relit_rel_rms"][light] < 0.8 * v["global_only_rel_rms"][light]
@@ -609,16 +609,27 @@ def test_translucency_concave_starfruit_leaves_more_unseen(tmp_root):
 
 @pytest.mark.xfail(
     strict=False,
-    reason="the issue's goal, not met yet (measured path, test size, 2026-12-15): relit_rel_rms "
-    "shadow edge / back light: horse 0.34 / 0.37 vs best-fit dipole 0.23 / 0.21; duck 2.4 / "
-    "0.33 vs 1.3 / 0.13 (negative corrected kernels at the shadow edge); sphere 0.26 / 0.25 vs "
-    "0.12 / 0.11 — the measured model's numerics are being fixed",
+    reason="the issue's goal, not met (measured path with spot profiles, test size, "
+    "2026-12-15): relit_rel_rms shadow edge / back light: horse 0.237 / 0.239 vs best-fit "
+    "dipole 0.231 / 0.213 (a tie); duck 2.63 / 0.255 vs 1.30 / 0.128 (the painted beak: the "
+    "relit radiosity there is negative, −5× the object's mean, from negative corrected "
+    "kernels under the global part); the sphere 0.129 / 0.132 vs 0.115 / 0.111",
 )
 @pytest.mark.parametrize("stem", ("horse", "duck"))
 def test_translucency_measured_model_beats_the_dipole_on_heterogeneous_objects(stem, tmp_root):
     v = _translucency(stem, tmp_root)
     for light in _LIGHTS:
         assert v["relit_rel_rms"][light] < v["dipole_rel_rms"][light]
+
+
+def test_translucency_measured_model_beats_the_dipole_on_the_concave_starfruit(tmp_root):
+    # the measured global term carries the light across the grooves through the volume, which
+    # a dipole of surface distance cannot (fig. 7.6–7.7): measured at test size 0.305 vs 0.484
+    # under the shadow edge (std over seeds 0.007 and 0.018); under the back light 0.345 vs
+    # 0.366, a tie within the seed spread, so only "not worse" is claimed there
+    v = _translucency("starfruit", tmp_root)
+    assert v["relit_rel_rms"]["shadow_edge"] < 0.8 * v["dipole_rel_rms"]["shadow_edge"]
+    assert v["relit_rel_rms"]["back_light"] < 1.1 * v["dipole_rel_rms"]["back_light"]
 
 
 @pytest.mark.xfail(
