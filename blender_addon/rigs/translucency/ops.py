@@ -1,5 +1,5 @@
-"""Operators of the translucency rig (the lead registers them): Import, Relight, Live Relight,
-Output (model / Principled SSS).
+"""Operators of the translucency rig: presets (object, medium), Check Mesh, the jobs (Simulate,
+Fit, Validate), Import, Relight, Live Relight, Output (model / Principled SSS).
 
 Live mode (:func:`enable_live` / :func:`disable_live`, operator ``acqlab.translucency_live``):
 a ``depsgraph_update_post`` handler notices a light object or light data that changed
@@ -22,14 +22,107 @@ from bpy.types import Operator
 
 from ....engine.errors import BadInput
 from ....engine.rigs.translucency import blender_sss
-from . import build
+from ....engine.rigs.translucency.presets import PRESETS
+from ...ops import job_operator, preset_operator, report_problems
+from . import build, staging
 
+KIND = staging.KIND
+PRESET_GROUPS = ("object", "medium")
 DEBOUNCE_S = 0.15
 POLL_S = 0.02
 
 
+def _group(context):
+    """The staging ``scene.acqlab.translucency`` (None where the extension's scene settings are
+    not registered, e.g. when only these operators are)."""
+    settings = getattr(context.scene, "acqlab", None)
+    return getattr(settings, KIND, None) if settings is not None else None
+
+
+def _prepare_preset(context, preset) -> None:
+    # an object preset replaces the picked mesh as the rig's object
+    if preset.group == "object":
+        _group(context).mesh_object = None
+
+
+ACQLAB_OT_translucency_preset = preset_operator(
+    KIND,
+    "acqlab.translucency_preset",
+    "Translucency Preset",
+    "Set the object (with its whole material: medium, veins, crack) or the medium to a preset "
+    "of thesis ch. 7 / Jensen et al. 2001",
+    PRESETS,
+    PRESET_GROUPS,
+    prop_doc="Preset",
+    message="set to {preset.label}",
+    prepare=_prepare_preset,
+)
+
+
+class ACQLAB_OT_translucency_check_mesh(Operator):
+    """Check the picked mesh as the rig's object: one closed, consistently oriented 2-manifold
+    without zero-area faces (nothing is written)"""
+
+    bl_idname = "acqlab.translucency_check_mesh"
+    bl_label = "Check Mesh"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        group = _group(context)
+        return group is not None and group.mesh_object is not None
+
+    def execute(self, context):
+        group = _group(context)
+        obj = group.mesh_object
+        try:
+            info = staging.check_mesh(obj, context.evaluated_depsgraph_get())
+        except BadInput as exc:
+            group.mesh_report = exc.problems[0]
+            return report_problems(self, exc)
+        for w in info["warnings"]:
+            self.report({"WARNING"}, w)
+        group.mesh_report = staging.mesh_summary(obj, info)
+        self.report({"INFO"}, group.mesh_report)
+        return {"FINISHED"}
+
+
+ACQLAB_OT_translucency_simulate = job_operator(
+    KIND,
+    "simulate",
+    "acqlab.translucency_simulate",
+    "Simulate",
+    "Simulate the laser capture of the staged rig: registration images and one path-traced "
+    "impulse response per laser spot (python -m engine simulate); a picked mesh is checked "
+    "and exported first",
+)
+ACQLAB_OT_translucency_fit = job_operator(
+    KIND,
+    "fit",
+    "acqlab.translucency_fit",
+    "Fit",
+    "Build the hierarchical BSSRDF from the last capture with the panel's [fit] settings "
+    "(python -m engine fit)",
+)
+ACQLAB_OT_translucency_validate = job_operator(
+    KIND,
+    "validate",
+    "acqlab.translucency_validate",
+    "Validate",
+    "Relight the model under the held-out lights (shadow edge, back light) against the "
+    "path-traced truth and the best-fit dipole (python -m engine validate)",
+)
+
+
+def _import_name(group, folder: Path, explicit: bool) -> str:
+    if group is not None and not explicit and group.rig_name:
+        return group.rig_name
+    return folder.parent.name if folder.name == "model" else folder.name
+
+
 class ACQLAB_OT_translucency_import(Operator):
-    """Import a translucency model folder (mesh, atlas UVs, relit radiance, materials)"""
+    """Import a translucency model folder (mesh, atlas UVs, relit radiance, materials); from the
+    panel: the panel's model folder, else the last run's model/"""
 
     bl_idname = "acqlab.translucency_import"
     bl_label = "Import Translucency Model"
@@ -37,20 +130,53 @@ class ACQLAB_OT_translucency_import(Operator):
 
     directory: StringProperty(  # type: ignore[valid-type]
         name="Model folder",
-        description="Translucency model folder to import (model.json, arrays.npz, atlas_mesh.obj)",
+        description="Translucency model folder to import (model.json, arrays.npz, "
+        "atlas_mesh.obj); empty: the panel's model folder, else the last run's model/",
         subtype="DIR_PATH",
+        default="",
     )
 
+    def _default_folder(self, context) -> str:
+        group = _group(context)
+        folder = staging.model_folder(group) if group is not None else ""
+        return folder if folder and (Path(folder) / "model.json").is_file() else ""
+
     def invoke(self, context, event):
+        if not self.directory and self._default_folder(context):
+            return self.execute(context)
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        try:
-            obj = build.import_translucency(Path(self.directory), context)
-        except BadInput as e:
-            self.report({"ERROR"}, str(e))
+        group = _group(context)
+        explicit = bool(self.directory)
+        folder = bpy.path.abspath(self.directory) if explicit else self._default_folder(context)
+        if not folder or not (Path(folder) / "model.json").is_file():
+            self.report(
+                {"ERROR"},
+                f"{folder}: no model.json"
+                if explicit
+                else "no translucency model yet: press "
+                "Simulate and Fit first (or set the model folder)",
+            )
             return {"CANCELLED"}
+        folder = Path(folder)
+        try:
+            obj = build.import_translucency(folder, context, _import_name(group, folder, explicit))
+        except BadInput as e:
+            return report_problems(self, e)
+        except (OSError, ValueError, KeyError) as e:
+            self.report({"ERROR"}, f"{folder}: cannot import ({e})")
+            return {"CANCELLED"}
+        if group is not None:
+            group.imported_object = obj
+        lights, _ = build.scene_lights(context.scene, obj)
+        if not lights:
+            self.report(
+                {"WARNING"},
+                "no point, sun or spot light in the scene: the radiosity image stays black "
+                "until you add one and press Relight (or turn on Live Relight)",
+            )
         self.report({"INFO"}, f"imported {obj.name}")
         return {"FINISHED"}
 
@@ -123,6 +249,11 @@ class ACQLAB_OT_translucency_live(Operator):
 
 
 CLASSES = (
+    ACQLAB_OT_translucency_preset,
+    ACQLAB_OT_translucency_check_mesh,
+    ACQLAB_OT_translucency_simulate,
+    ACQLAB_OT_translucency_fit,
+    ACQLAB_OT_translucency_validate,
     ACQLAB_OT_translucency_import,
     ACQLAB_OT_translucency_relight,
     ACQLAB_OT_translucency_output,
