@@ -78,7 +78,7 @@ class ACQLAB_OT_translucency_check_mesh(Operator):
         try:
             info = staging.check_mesh(obj, context.evaluated_depsgraph_get())
         except BadInput as exc:
-            group.mesh_report = exc.problems[0]
+            group.mesh_report = staging.problems_text(exc)
             return report_problems(self, exc)
         for w in info["warnings"]:
             self.report({"WARNING"}, w)

@@ -132,6 +132,11 @@ def check_mesh(obj, depsgraph=None) -> dict:
     }
 
 
+def problems_text(exc: BadInput) -> str:
+    """The problems of a refused mesh on one line (the hint left out), for the panel."""
+    return "; ".join(p for p in exc.problems if p != MESH_HINT)
+
+
 def mesh_summary(obj, info: dict) -> str:
     return (
         f"{obj.name}: closed 2-manifold, {len(info['vertices'])} vertices, "
@@ -161,7 +166,7 @@ def export_mesh(context, group) -> list[str]:
     try:
         info = check_mesh(obj, context.evaluated_depsgraph_get())
     except BadInput as exc:
-        group.mesh_report = exc.problems[0]
+        group.mesh_report = problems_text(exc)
         raise
     path = export_path(context, group)
     try:
