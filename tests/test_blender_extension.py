@@ -144,6 +144,8 @@ if "pytest" in sys.modules:
         assert "__init__.py" in names and "blender_addon/__init__.py" in names
         assert "engine/__init__.py" in names and not any(n.startswith("tests/") for n in names)
         assert any(n.startswith("wheels/mitsuba-") for n in names)
+        # the translucency rig builds its objects in Blender's Python too (staged validation)
+        assert any(n.startswith("wheels/fast_simplification-") for n in names)
         assert not any("win_amd64" in n or "macosx" in n for n in names)
         assert not any(n.startswith("wheels/numpy") for n in names)
         sys.path.insert(0, str(ROOT))

@@ -89,6 +89,10 @@ REQUIREMENTS: list[tuple[str, str]] = [
     ("xatlas", "0.0.11"),
     ("tifffile", "2026.3.3"),
     ("pypng", "0.20220715.0"),
+    # The translucency rig (docs/translucency.md): fast-simplification simplifies every preset
+    # object (and a mesh file) to target_vertices — also in Blender's own Python, where the
+    # staged rig is validated (Save, Simulate, Fit build the object).
+    ("fast-simplification", "0.2.0"),
 ]
 PYTHON_VERSION = "3.11"
 
