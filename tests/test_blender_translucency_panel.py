@@ -16,7 +16,8 @@ throwaway user folder, loads this repository as the package ``acquisition_lab`` 
   Check Mesh and by Simulate with the engine's message, before a run folder exists; a mesh file
   named in the rig (no picked mesh) that is open fails the Simulate job with the engine's own
   message; a closed cube with inward faces is exported flipped, in mm, centred, at its size,
-  and the engine reads it back closed;
+  and the engine reads it back closed; loading that rig file again keeps the picked mesh,
+  loading another drops it;
 - ``scenes/translucency_known_answer.toml`` at test size (``stages.resize``) staged, one point
   light, then the buttons Simulate, Fit (with a staged [fit] value that the capture's rig does
   not have), Validate and Import, run synchronously (background mode): the capture, the model,
@@ -334,12 +335,16 @@ def phase(work: str) -> None:
             and "closed 2-manifold, 8 vertices, 12 triangles" in group.mesh_report
         )
         report = group.mesh_report
-        group.mesh_object = None
+        # loading that rig file again keeps the picked mesh; another rig file's object wins
+        bpy.ops.acqlab.load_rig(filepath=str(work_dir / "box.toml"))
+        kept = group.mesh_object == obj
+        bpy.ops.acqlab.load_rig(filepath=str(ROOT / "scenes" / "translucency_sphere.toml"))
+        ok = ok and kept and group.mesh_object is None and group.object.preset == "sphere"
         bpy.data.objects.remove(obj)
         return ok, {
             "mesh_file": str(mesh_file), "size_mm": rig["object"]["size_mm"],
             "extent_mm": (hi - lo).tolist(), "volume_mm3": volume(v, f),
-            "report": report,
+            "report": report, "kept_on_reload": kept,
         }  # fmt: skip
 
     checks.step("closed_mesh", closed_mesh)

@@ -17,6 +17,7 @@ RIG = BlenderRig.from_folder(
     ops,
     panels,
     before_stage=staging.before_stage,
+    after_load=staging.after_load,
     after_run=staging.after_run,
     unregister=ops.disable_live,
 )

@@ -193,6 +193,24 @@ def before_stage(context, group) -> list[str]:
     return export_mesh(context, group)
 
 
+def after_load(context, group) -> None:
+    """A loaded rig file's object wins over a picked mesh (which would be exported over its
+    ``mesh_file`` on the next job), unless the file names the very mesh file this mesh was
+    exported to (a rig saved from this scene)."""
+    if group.mesh_object is None:
+        return
+    obj = group.object
+    mesh_file = getattr(obj, prop_name("mesh_file"))
+    same = False
+    if getattr(obj, prop_name("preset")) == "mesh" and mesh_file and group.exported_mesh:
+        path = Path(mesh_file)
+        if not path.is_absolute():
+            path = (rig_root(group) or Path.cwd()) / path
+        same = path.resolve() == Path(group.exported_mesh).resolve()
+    if not same:
+        group.mesh_object = None
+
+
 def validation_lines(model_dir: Path) -> list[str]:
     """The validation's headline figures (``model/validation.json``), one line per light:
     relative RMS of the relit model and of the best-fit dipole against the truth."""
