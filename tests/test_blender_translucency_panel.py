@@ -284,6 +284,7 @@ def phase(work: str) -> None:
                 "simulate": sim, "check": chk, "report": group.mesh_report, "preset": picked,
             }  # fmt: skip
             ok = ok and must in sim and must in chk and must in group.mesh_report
+            ok = ok and group.mesh_report.startswith("refused: ")
             ok = ok and picked == "mesh" and "watertight" in sim
             ok = ok and sorted((work_dir / "runs").glob("*")) == runs_before
             group.mesh_object = None
@@ -332,7 +333,7 @@ def phase(work: str) -> None:
             and np.allclose(hi - lo, [40.0, 20.0, 10.0], atol=1e-4)
             and np.allclose(0.5 * (lo + hi), 0.0, atol=1e-4)
             and volume(v, f) > 0
-            and "closed 2-manifold, 8 vertices, 12 triangles" in group.mesh_report
+            and group.mesh_report.startswith("OK: inward box: closed 2-manifold, 8 vertices, 12 ")
         )
         report = group.mesh_report
         # loading that rig file again keeps the picked mesh; another rig file's object wins

@@ -15,7 +15,7 @@ from ....engine.rigs.translucency.presets import PRESETS
 from ... import jobs
 from ...rig_template import RigPanel, draw_jobs, draw_table, property_column, rig_group
 from ...schema_props import prop_name
-from . import build, ops
+from . import build, ops, staging
 
 KIND = "translucency"
 PARENT = "VIEW3D_PT_acqlab_translucency"
@@ -156,7 +156,7 @@ class VIEW3D_PT_acqlab_translucency_object(_SubPanel, Panel):
         if group.mesh_object is not None and getattr(obj, prop_name("preset")) != "mesh":
             box.label(text="Object is a preset: the mesh is not used", icon="INFO")
         if group.mesh_report:
-            failed = "closed 2-manifold" not in group.mesh_report
+            failed = not group.mesh_report.startswith(staging.REPORT_OK)
             sub = box.column()
             sub.alert = failed
             sub.label(text=group.mesh_report, icon="ERROR" if failed else "CHECKMARK")

@@ -132,14 +132,17 @@ def check_mesh(obj, depsgraph=None) -> dict:
     }
 
 
+REPORT_OK = "OK: "  # how a mesh report of a mesh the rig takes begins
+
+
 def problems_text(exc: BadInput) -> str:
     """The problems of a refused mesh on one line (the hint left out), for the panel."""
-    return "; ".join(p for p in exc.problems if p != MESH_HINT)
+    return "refused: " + "; ".join(p for p in exc.problems if p != MESH_HINT)
 
 
 def mesh_summary(obj, info: dict) -> str:
     return (
-        f"{obj.name}: closed 2-manifold, {len(info['vertices'])} vertices, "
+        f"{REPORT_OK}{obj.name}: closed 2-manifold, {len(info['vertices'])} vertices, "
         f"{len(info['faces'])} triangles, {info['size_mm']:.4g} mm across"
     )
 
