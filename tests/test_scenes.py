@@ -610,10 +610,9 @@ def test_translucency_concave_starfruit_leaves_more_unseen(tmp_root):
 @pytest.mark.xfail(
     strict=False,
     reason="the issue's goal, not met (measured path with spot profiles, test size, "
-    "2026-12-15): relit_rel_rms shadow edge / back light: horse 0.237 / 0.239 vs best-fit "
-    "dipole 0.231 / 0.213 (a tie); duck 2.63 / 0.255 vs 1.30 / 0.128 (the painted beak: the "
-    "relit radiosity there is negative, −5× the object's mean, from negative corrected "
-    "kernels under the global part); the sphere 0.129 / 0.132 vs 0.115 / 0.111",
+    "2026-12-15): relit_rel_rms shadow edge / back light: horse 0.229 / 0.225 vs best-fit "
+    "dipole 0.228 / 0.202 (a tie); duck 0.374 / 0.234 vs 0.386 / 0.125; the sphere 0.128 / "
+    "0.129 vs 0.116 / 0.110",
 )
 @pytest.mark.parametrize("stem", ("horse", "duck"))
 def test_translucency_measured_model_beats_the_dipole_on_heterogeneous_objects(stem, tmp_root):
@@ -624,9 +623,9 @@ def test_translucency_measured_model_beats_the_dipole_on_heterogeneous_objects(s
 
 def test_translucency_measured_model_beats_the_dipole_on_the_concave_starfruit(tmp_root):
     # the measured global term carries the light across the grooves through the volume, which
-    # a dipole of surface distance cannot (fig. 7.6–7.7): measured at test size 0.305 vs 0.484
-    # under the shadow edge (std over seeds 0.007 and 0.018); under the back light 0.345 vs
-    # 0.366, a tie within the seed spread, so only "not worse" is claimed there
+    # a dipole of surface distance cannot (fig. 7.6–7.7): measured at test size 0.294 vs 0.479
+    # under the shadow edge; under the back light 0.286 vs 0.334, close to the seed spread, so
+    # only "not worse" is claimed there
     v = _translucency("starfruit", tmp_root)
     assert v["relit_rel_rms"]["shadow_edge"] < 0.8 * v["dipole_rel_rms"]["shadow_edge"]
     assert v["relit_rel_rms"]["back_light"] < 1.1 * v["dipole_rel_rms"]["back_light"]

@@ -206,7 +206,15 @@ def dual_weights(prep: PreparedMesh, method: str = "lumped") -> np.ndarray:
     if method == "dual":
         tot = np.where(np.abs(tot) > 0.25, tot, 1.0)  # poorly sampled fans: keep the raw dual
     tot = np.where(tot == 0, 1.0, tot)
-    return raw / tot[fv]
+    out = raw / tot[fv]
+    if method == "lumped":
+        # border texels are inputs of the local gather only (the relight's global branch sees
+        # their core twins): their weight is the hat's exact share β A(s) / (A_ν / 3), not one
+        # normalised by the fan's few core texels — on a sliver fan (the duck's beak) that
+        # normalisation made the border weights, and the global part the kernels subtract for
+        # them, many times too large (kernels of −5, negative radiosity)
+        out[nc:] = raw[nc:] / np.maximum(prep.fan_area[fv[nc:]] / 3.0, 1e-300)
+    return out
 
 
 class F0Lookup:
