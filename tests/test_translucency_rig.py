@@ -107,6 +107,8 @@ def test_an_open_mesh_file_exits_2_before_any_frame(tmp_path):
     assert "[object] mesh_file = 'open.obj'" in out.stderr and "open mesh" in out.stderr
     assert "closed surface" in out.stderr and "Traceback" not in out.stderr
     assert not (tmp_path / "cap" / "capture.json").exists()
+    checked = run_cli("check-rig", "open.toml", cwd=tmp_path)  # check-rig says it too
+    assert checked.returncode == 2 and "closed surface" in checked.stderr, checked.stderr
     elsewhere = run_cli("simulate", str(tmp_path / "open.toml"), "--out", str(tmp_path / "c2"))
     assert elsewhere.returncode == 2
     assert "no such file" in elsewhere.stderr and "absolute path" in elsewhere.stderr

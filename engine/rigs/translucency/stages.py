@@ -340,9 +340,12 @@ def check_rig(rig: dict) -> list[str]:
             f"[medium] shell_mm = {m['shell_mm']:g}: a shell at least half the object's size "
             f"({size:g} mm) is solid: use 0"
         )
-    if rig["object"]["preset"] == "mesh" and not rig["object"]["mesh_file"]:
+    mesh_file = rig["object"]["mesh_file"]
+    if rig["object"]["preset"] == "mesh" and not mesh_file:
         problems.append("[object] mesh_file = '': expected a PLY or OBJ file (preset mesh)")
-    elif rig["object"]["preset"] != "mesh":
+    elif rig["object"]["preset"] != "mesh" or Path(mesh_file).is_file():
+        # a mesh file is checked here when it resolves as frame planning resolves it (from
+        # the current folder or absolute): open or non-manifold meshes exit 2 at check-rig
         try:
             v, faces = object_mesh(rig)
         except BadInput as exc:
