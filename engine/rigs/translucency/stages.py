@@ -345,12 +345,15 @@ def check_rig(rig: dict) -> list[str]:
         problems.append("[object] mesh_file = '': expected a PLY or OBJ file (preset mesh)")
     elif rig["object"]["preset"] != "mesh" or Path(mesh_file).is_file():
         # a mesh file is checked here when it resolves as frame planning resolves it (from
-        # the current folder or absolute): open or non-manifold meshes exit 2 at check-rig
+        # the current folder or absolute): open or non-manifold meshes exit 2 at check-rig;
+        # the spacing rule below is the presets' (a user's mesh is kept at its own density)
         try:
             v, faces = object_mesh(rig)
         except BadInput as exc:
             problems += list(exc.problems)
         else:
+            if rig["object"]["preset"] == "mesh":
+                return problems
             edge = median_edge_mm(v, faces)
             spacing = rig["laser"]["spot_spacing_mm"]
             if spacing < edge:
