@@ -464,6 +464,20 @@ def _spot_fits(prep, responses, spot_patches, xi1, xi2):
     return fits, points, corr
 
 
+def _correction_texture(
+    n_core: int, corrections: list[tuple[np.ndarray, np.ndarray]], clamp: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """C (Nc, 3): the geometric mean over the spots covering each core texel of the clamped
+    data / fit ratios (1 where uncovered), and the number of spots covering each texel."""
+    logc = np.zeros((n_core, 3))
+    cnt = np.zeros(n_core)
+    for idx, c in corrections:
+        core = idx < n_core
+        np.add.at(logc, idx[core], np.log(np.clip(c[core], *clamp)))
+        np.add.at(cnt, idx[core], 1.0)
+    return np.exp(logc / np.maximum(cnt, 1)[:, None]), cnt
+
+
 def local_response(
     prep: PreparedMesh,
     fits: dict[int, TwoExp],
@@ -477,7 +491,7 @@ def local_response(
     mean of the nearest spots' parameters (module docstring)."""
     from scipy.spatial import cKDTree
 
-    from .synthetic import texel_jacobians
+    from .synthetic import footprint_integrator
 
     keys = list(fits)
     pts = np.array([points[k] for k in keys])
@@ -489,27 +503,17 @@ def local_response(
     spacing = np.median(tree.query(pts, k=2)[0][:, 1]) if len(keys) > 1 else 1.0
     wgt = np.exp(-0.5 * (dd / max(spacing, 1e-9)) ** 2) + 1e-30
     p_o = (wgt[..., None] * par[ii]).sum(1) / wgt.sum(1, keepdims=True)  # (Nc, 8)
-    logc = np.zeros((prep.n_core, 3))
-    cnt = np.zeros(prep.n_core)
-    for idx, c in corrections:
-        core = idx < prep.n_core
-        np.add.at(logc, idx[core], np.log(np.clip(c[core], *clamp)))
-        np.add.at(cnt, idx[core], 1.0)
-    C = np.exp(logc / np.maximum(cnt, 1)[:, None])
-    jac = texel_jacobians(prep)
-    m = int(supersample)
-    t = (np.arange(m) + 0.5) / m - 0.5
-    sub = np.stack(np.meshgrid(t, t, indexing="xy"), -1).reshape(-1, 2)
-    ep, area = prep.ext_point, prep.ext_area
+    C, cnt = _correction_texture(prep.n_core, corrections, clamp)
+    integrate = footprint_integrator(prep, supersample)
 
     def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
         q = p_o[o]
-        acc = np.zeros((len(o), 3))
-        base = ep[s] - ep[o]
-        for dx, dy in sub:
-            r = np.linalg.norm(base + jac[s, :, 0] * dx + jac[s, :, 1] * dy, axis=1)[:, None]
-            acc += q[:, 0:3] * np.exp(q[:, 6:7] * r) + q[:, 3:6] * np.exp(q[:, 7:8] * r)
-        return acc * (area[s] / len(sub))[:, None] * C[o]
+
+        def m_o(r):
+            r = r[:, None]
+            return q[:, 0:3] * np.exp(q[:, 6:7] * r) + q[:, 3:6] * np.exp(q[:, 7:8] * r)
+
+        return integrate(o, s, m_o) * C[o]
 
     return response, {"spots": len(keys), "corrected_texels": int((cnt > 0).sum())}
 
@@ -662,30 +666,15 @@ def profile_response(
     the local term, with G_o the spots' radial profiles carried to texel o
     (:meth:`SpotProfiles.at`) and C the correction texture (the geometric mean over the spots
     covering a texel of data / profile, clamped, 1 where uncovered; none: C = 1)."""
-    from .synthetic import texel_jacobians
+    from .synthetic import footprint_integrator
 
     nc = prep.n_core
     prof = profiles.at(prep.ext_point[:nc])  # (Nc, G, 3)
-    logc = np.zeros((nc, 3))
-    cnt = np.zeros(nc)
-    for idx, c in corrections:
-        core = idx < nc
-        np.add.at(logc, idx[core], np.log(np.clip(c[core], *clamp)))
-        np.add.at(cnt, idx[core], 1.0)
-    C = np.exp(logc / np.maximum(cnt, 1)[:, None])
-    jac = texel_jacobians(prep)
-    m = int(supersample)
-    t = (np.arange(m) + 0.5) / m - 0.5
-    sub = np.stack(np.meshgrid(t, t, indexing="xy"), -1).reshape(-1, 2)
-    ep, area = prep.ext_point, prep.ext_area
+    C, cnt = _correction_texture(nc, corrections, clamp)
+    integrate = footprint_integrator(prep, supersample)
 
     def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
-        acc = np.zeros((len(o), 3))
-        base = ep[s] - ep[o]
-        for dx, dy in sub:
-            r = np.linalg.norm(base + jac[s, :, 0] * dx + jac[s, :, 1] * dy, axis=1)
-            acc += profiles.evaluate(prof, o, r)
-        return acc * (area[s] / len(sub))[:, None] * C[o]
+        return integrate(o, s, lambda r: profiles.evaluate(prof, o, r)) * C[o]
 
     return response, {"spots": len(profiles.keys), "corrected_texels": int((cnt > 0).sum())}
 

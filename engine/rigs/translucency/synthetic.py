@@ -205,24 +205,32 @@ def texel_jacobians(prep: PreparedMesh) -> np.ndarray:
     return jac[prep.ext_face]
 
 
-def texel_response(prep: PreparedMesh, rd: RdFunction, supersample: int = 3) -> Callable:
-    """``(o, s) -> (P, 3)``: ∫ over texel s's footprint of R_d(|x_o − y|) dy, the correct
-    radiosity at core texel o per unit irradiance on s (§7.3.1, with supersampling)."""
+def footprint_integrator(prep: PreparedMesh, supersample: int = 3) -> Callable:
+    """``(o, s, f) -> (P, 3)``: ∫ over texel s's footprint of f(|x_o − y|) dy, with ``f`` mapping
+    (P,) distances (mm) to (P, 3) values, by an m×m midpoint rule on the footprint's face
+    (:func:`texel_jacobians`); the quadrature of every texel-to-texel response."""
     jac = texel_jacobians(prep)
     m = int(supersample)
     t = (np.arange(m) + 0.5) / m - 0.5
     sub = np.stack(np.meshgrid(t, t, indexing="xy"), -1).reshape(-1, 2)  # (m², (dx, dy))
     pts, area = prep.ext_point, prep.ext_area
 
-    def response(o: np.ndarray, s: np.ndarray) -> np.ndarray:
+    def integrate(o: np.ndarray, s: np.ndarray, f: Callable) -> np.ndarray:
         acc = np.zeros((len(o), 3))
         base = pts[s] - pts[o]
         for dx, dy in sub:
             y = base + jac[s, :, 0] * dx + jac[s, :, 1] * dy
-            acc += rd(np.linalg.norm(y, axis=1))
+            acc += f(np.linalg.norm(y, axis=1))
         return acc * (area[s] / len(sub))[:, None]
 
-    return response
+    return integrate
+
+
+def texel_response(prep: PreparedMesh, rd: RdFunction, supersample: int = 3) -> Callable:
+    """``(o, s) -> (P, 3)``: ∫ over texel s's footprint of R_d(|x_o − y|) dy, the correct
+    radiosity at core texel o per unit irradiance on s (§7.3.1, with supersampling)."""
+    integrate = footprint_integrator(prep, supersample)
+    return lambda o, s: integrate(o, s, rd)
 
 
 def synthetic_model(
