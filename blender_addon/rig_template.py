@@ -157,6 +157,17 @@ def draw_jobs(layout, group, job_buttons, other_buttons=()) -> None:
         row.operator("acqlab.open_folder", text="", icon="FILEBROWSER").path = group.run_dir
 
 
+def draw_rig_head(layout, context, kind: str, job_buttons, other_buttons=()):
+    """The top of a rig's main panel: the rig's name and seed, then :func:`draw_jobs`.
+    Returns the rig's staging group."""
+    group = rig_group(context, kind)
+    col = property_column(layout)
+    col.prop(group, "rig_name")
+    col.prop(group, "seed")
+    draw_jobs(layout, group, job_buttons, other_buttons)
+    return group
+
+
 def draw_preset_buttons(layout, presets, group: str, operator: str, prop="preset", label=""):
     """A row of buttons, one per preset of ``group`` (labelled ``label`` in front, if given),
     each calling ``operator`` (a :func:`..ops.preset_operator`) with ``prop`` = its name."""

@@ -10,8 +10,8 @@ from bpy.types import Panel, UIList
 from ....engine.rigs.gonio_brdf.presets import PRESETS
 from ...rig_template import (
     RigPanel,
-    draw_jobs,
     draw_preset_buttons,
+    draw_rig_head,
     draw_table,
     property_column,
     rig_group,
@@ -77,12 +77,10 @@ class VIEW3D_PT_acqlab_gonio_brdf(_Panel, Panel):
     bl_order = 3
 
     def draw(self, context):
-        group = rig_group(context, KIND)
+        group = draw_rig_head(
+            self.layout, context, KIND, JOB_BUTTONS, [("acqlab.gonio_brdf_import", "IMPORT")]
+        )
         layout = self.layout
-        col = property_column(layout)
-        col.prop(group, "rig_name")
-        col.prop(group, "seed")
-        draw_jobs(layout, group, JOB_BUTTONS, [("acqlab.gonio_brdf_import", "IMPORT")])
         col = layout.column()
         col.prop(group, "model_dir")
         if group.imported_object is not None:

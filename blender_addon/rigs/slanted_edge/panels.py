@@ -12,10 +12,9 @@ from ....engine.presets import in_group
 from ....engine.rigs.slanted_edge.presets import PRESETS
 from ...rig_template import (
     RigPanel,
-    draw_jobs,
     draw_preset_buttons,
+    draw_rig_head,
     draw_table,
-    property_column,
     rig_group,
 )
 
@@ -49,12 +48,9 @@ class VIEW3D_PT_acqlab_slanted_edge(_Panel, Panel):
     bl_order = 1
 
     def draw(self, context):
-        group = rig_group(context, KIND)
-        layout = self.layout
-        col = property_column(layout)
-        col.prop(group, "rig_name")
-        col.prop(group, "seed")
-        draw_jobs(layout, group, JOB_BUTTONS, [("acqlab.slanted_edge_import", "IMPORT")])
+        draw_rig_head(
+            self.layout, context, KIND, JOB_BUTTONS, [("acqlab.slanted_edge_import", "IMPORT")]
+        )
 
 
 class VIEW3D_PT_acqlab_slanted_edge_target(_SubPanel, Panel):

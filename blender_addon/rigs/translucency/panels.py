@@ -13,7 +13,12 @@ from ....engine.presets import in_group
 from ....engine.rigs.translucency.dipole import JENSEN_MEDIA
 from ....engine.rigs.translucency.presets import PRESETS
 from ... import jobs
-from ...rig_template import RigPanel, draw_jobs, draw_table, property_column, rig_group
+from ...rig_template import (
+    RigPanel,
+    draw_rig_head,
+    draw_table,
+    rig_group,
+)
 from ...schema_props import prop_name
 from . import build, ops, staging
 
@@ -93,12 +98,8 @@ class VIEW3D_PT_acqlab_translucency(_Panel, Panel):
     bl_order = 4
 
     def draw(self, context):
-        group = rig_group(context, KIND)
+        group = draw_rig_head(self.layout, context, KIND, JOB_BUTTONS)
         layout = self.layout
-        col = property_column(layout)
-        col.prop(group, "rig_name")
-        col.prop(group, "seed")
-        draw_jobs(layout, group, JOB_BUTTONS)
         job = context.window_manager.acqlab_job
         if jobs.is_running():
             box = layout.box()
