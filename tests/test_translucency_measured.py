@@ -39,7 +39,11 @@ def smooth_light(p):
 def setup():
     v, f = icosphere(15.0, 3)
     prep = prepare_mesh(v, f, target_vertices=10**6)
-    syn = synthetic_model(prep, rd, eta=MEDIUM[2], drop_fraction=0.0)
+    # the reference is the synthetic model of the same discretisation (T_ρ = 1, as the thesis'
+    # §7.3): the measured path shares its vertex-sampled, interpolated global term, so the
+    # figures below are the measured path's own error (the discretisation's is the synthetic
+    # test's, tests/test_translucency_model.py)
+    syn = synthetic_model(prep, rd, eta=MEDIUM[2], drop_fraction=0.0, calibrate=False)
     e = smooth_light(prep.ext_point)
     return prep, syn, e, relight(syn, e).texel
 

@@ -39,14 +39,31 @@ def test_known_answer_synthetic_relight_reproduces_the_Rd_integral(model):
     ref = direct_radiosity(prep, rd, smooth_light, prep.ext_point[sel], subdivisions=10)
     rel = b[sel] / ref - 1.0
     rms = np.sqrt((rel**2).mean(axis=0))
-    # measured (642-vertex sphere r = 15 mm, texel 1 mm, these 60 texels): rms 1.64 / 1.38 /
-    # 1.08 %, median |error| below 1 %, mean +1.1 / +0.8 / +0.4 % (a positive bias from the
-    # vertex-sampled near field of the global term, growing with edge · σ't); single texels
-    # reach 9.5 % (KNOWN DEFECT: near chart seams, see docs/translucency-model.md). The
-    # bounds sit just above the measurement so that a regression shows.
-    assert (rms < 0.018).all(), rms
-    assert (np.median(np.abs(rel), axis=0) < 0.012).all(), np.median(np.abs(rel), axis=0)
-    assert (np.abs(rel).max(axis=0) < 0.10).all(), np.abs(rel).max(axis=0)
+    # measured (642-vertex sphere r = 15 mm, texel 1 mm, these 60 texels), R / G / B: rms
+    # 0.40 / 0.28 / 0.15 %, median |error| 0.20 / 0.14 / 0.07 %, mean −0.05 / −0.04 / −0.03 %,
+    # max 1.2 / 0.9 / 0.5 % (another 100 texels: rms 0.48 / 0.34 / 0.18 %, max 1.8 %). Without
+    # the T_ρ calibration (the thesis' T_ρ = 1): rms 1.15 / 0.80 / 0.41 %, mean +1.05 / +0.70 /
+    # +0.31 % — the interpolated global term's bias, asserted below. The bounds sit just above
+    # the measurement so that a regression shows; the issue's goal is 1 %.
+    assert (rms < 0.006).all(), rms
+    assert (np.median(np.abs(rel), axis=0) < 0.003).all(), np.median(np.abs(rel), axis=0)
+    assert (np.abs(rel.mean(axis=0)) < 0.002).all(), rel.mean(axis=0)
+    assert (np.abs(rel).max(axis=0) < 0.02).all(), np.abs(rel).max(axis=0)
+
+
+def test_uncalibrated_global_term_overestimates_by_interpolation(model):
+    """The thesis' T_ρ = 1: B^g0 sampled at the vertices and interpolated over the faces
+    overestimates a convex response from outside the window — the bias the calibration of
+    ``synthetic_model`` removes (docs/translucency-model.md)."""
+    prep = model.prep
+    plain = synthetic_model(prep, rd, eta=MEDIUM[2], calibrate=False)
+    b = relight(plain, smooth_light(prep.ext_point)).texel
+    sel = np.random.default_rng(0).choice(prep.n_core, 60, replace=False)
+    ref = direct_radiosity(prep, rd, smooth_light, prep.ext_point[sel], subdivisions=10)
+    mean = (b[sel] / ref - 1.0).mean(axis=0)
+    # measured +1.05 / +0.70 / +0.31 %: positive, largest for the widest R_d (red)
+    assert (mean > 0.002).all() and mean[0] > mean[1] > mean[2], mean
+    assert model.info["calibration"]["T_rho_mean"][0] < 1.0, model.info["calibration"]
 
 
 def test_F0_has_zero_diagonal_and_is_reciprocal(model):

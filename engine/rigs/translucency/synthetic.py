@@ -66,34 +66,30 @@ def near_field_throughput(
     """F_ij = ∫ ψ_i(y) R_d(|v_j − y|) dy for pairs closer than ``near_edges`` mean edges,
     by an m²-subtriangle centroid rule over the fan of i: three (V_out j, V_in i) COO matrices.
 
-    Why: the thesis' A_i/3 · R_d(v_i, v_j) samples a convex R_d at the vertices; with the
-    output hat-interpolated, that overestimates the near field by 1.5 (h/r)² (measured: +1.3 …
-    +2.7 % on the whole known answer at edge ≈ 2 texels). The one-sided integral is what an
-    interpolated output of a smooth irradiance needs; far away it equals the thesis' value.
-    Measured, it does *not* help inside the two-level model (the fan of a neighbour i holds
-    the peak at v_j, which the 7×7 correction then removes only inside the window): known
-    answer rms +0.9/2.3/4.4 % vs 1.5/2.1/2.8 % without it, so it is off by default."""
+    Every pair (j, i) with |v_i − v_j| below the radius gets the integral over i's *whole* fan
+    (faces are gathered out to the radius plus the longest edge; an earlier version cut the fans
+    of vertices near the radius and read −5 % on the known answer).
+
+    Why it exists: the thesis' A_i/3 · R_d(v_i, v_j) samples a convex R_d at the input vertex,
+    which underestimates the hat integral. Measured, the exact input side does *not* help
+    inside the two-level model: the remaining bias of the known answer is on the output side
+    (B^g0 sampled at the vertices and interpolated over the faces overestimates a convex
+    response), and the two errors partly cancel. Known answer (tests/test_translucency_model.py,
+    642 v): mean bias +1.0/0.7/0.3 % with the point formula, +1.0/0.7/0.3 % at 1.5 edges,
+    +1.4/0.9/0.3 % at 3 edges, +1.8/1.3/0.7 % at 6 edges, so it is off by default."""
     import scipy.sparse as sp
 
     v, f = prep.vertices, prep.faces
-    m = int(subdivisions)
-    uu, vv = [], []
-    for a in range(m):
-        for b in range(m - a):
-            uu.append((a + 1 / 3) / m)
-            vv.append((b + 1 / 3) / m)
-            if a + b < m - 1:
-                uu.append((a + 2 / 3) / m)
-                vv.append((b + 2 / 3) / m)
-    bu, bv = np.array(uu), np.array(vv)
-    bary = np.stack([1 - bu - bv, bu, bv], 1)  # (Q, 3)
+    bary = _subtriangle_bary(subdivisions)  # (Q, 3)
     p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
-    edge = float(np.mean(np.linalg.norm(p1 - p0, axis=1)))
+    edges = np.linalg.norm(np.stack([p1 - p0, p2 - p1, p0 - p2]), axis=2)
+    radius = near_edges * float(edges.mean())
     cen = (p0 + p1 + p2) / 3.0
     from scipy.spatial import cKDTree
 
-    pairs = cKDTree(cen).query_ball_point(v, near_edges * edge)
+    # every face of the fan of a vertex within the radius has its centroid within radius + edge
+    pairs = cKDTree(cen).query_ball_point(v, radius + float(edges.max()))
     jf = np.repeat(np.arange(len(v)), [len(p) for p in pairs])
     ff = np.concatenate([np.asarray(p, np.int64) for p in pairs])
     rows, cols, vals = [], [], []
@@ -106,6 +102,8 @@ def near_field_throughput(
         cols.append(f[t].ravel())
         vals.append(c.reshape(-1, 3))
     rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    keep = np.linalg.norm(v[rows] - v[cols], axis=1) < radius  # pairs with complete fans
+    rows, cols, vals = rows[keep], cols[keep], vals[keep]
     n = len(v)
     return [sp.coo_matrix((vals[:, c], (rows, cols)), shape=(n, n)) for c in range(3)]
 
@@ -242,8 +240,19 @@ def synthetic_model(
     supersample: int = 3,
     dual_method: str = "lumped",
     near_edges: float = 0.0,
+    calibrate: bool = True,
 ) -> HierarchicalBSSRDF:
-    """All model parameters of §7.3 from ``rd(r_mm) -> (…, 3)`` (e.g. the dipole)."""
+    """All model parameters of §7.3 from ``rd(r_mm) -> (…, 3)`` (e.g. the dipole).
+
+    ``calibrate``: the global term's radiosity is sampled at the vertices and interpolated
+    over the faces (eq. 7.12); for a convex R_d that overestimates what arrives from outside
+    the 7×7 window (measured on the known answer: a mean bias of +1.0 / 0.7 / 0.3 %). With
+    ``calibrate`` the modulation texture T_ρ (§7.2.2, 1 in the thesis' synthetic path) is set
+    per core texel so that the model is exact under uniform irradiance:
+    T_ρ(o) = (B(o) − W(o)) / G_out(o), with B = ∫R_d (:func:`uniform_radiosity`), W the window's
+    exact share and G_out what the global term delivers from outside the window; the blending
+    weights and kernels are then refitted with it (T_ρ(v) = 1 at the vertices, where the
+    interpolation is exact). Known answer: rms 1.15 / 0.80 / 0.41 % → 0.40 / 0.28 / 0.15 %."""
     indptr, indices, data, ginfo = global_matrix(prep, rd, drop_fraction, near_edges=near_edges)
     nv, nc = prep.n_vertices, prep.n_core
     lookup = F0Lookup(indptr, indices, data.astype(np.float64), nv)
@@ -251,21 +260,127 @@ def synthetic_model(
     T_vertex = np.ones((nv, 3))
     resp = texel_response(prep, rd, supersample)
     dual = dual_weights(prep, dual_method)
-    w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
-    k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
-    return HierarchicalBSSRDF(
-        prep=prep,
-        F0_indptr=indptr,
-        F0_indices=indices,
-        F0_data=data,
-        kernels=k,
-        w=w,
-        T_rho=T_rho.astype(np.float32),
-        T_vertex=T_vertex.astype(np.float32),
-        eta=eta,
-        dual_method=dual_method,
-        info={"source": "synthetic (thesis §7.3)", "global": ginfo, "blending": winfo},
-    )
+
+    def build(T_rho: np.ndarray, info: dict) -> HierarchicalBSSRDF:
+        w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
+        k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
+        return HierarchicalBSSRDF(
+            prep=prep,
+            F0_indptr=indptr,
+            F0_indices=indices,
+            F0_data=data,
+            kernels=k,
+            w=w,
+            T_rho=T_rho.astype(np.float32),
+            T_vertex=T_vertex.astype(np.float32),
+            eta=eta,
+            dual_method=dual_method,
+            info={"source": "synthetic (thesis §7.3)", "global": ginfo, "blending": winfo, **info},
+        )
+
+    model = build(T_rho, {})
+    if not calibrate:
+        return model
+    T_rho, cinfo = _calibrated_modulation(prep, rd, model, resp)
+    return build(T_rho, {"calibration": cinfo})
+
+
+def _calibrated_modulation(
+    prep: PreparedMesh, rd: RdFunction, model: HierarchicalBSSRDF, resp: Callable
+) -> tuple[np.ndarray, dict]:
+    """T_ρ (Nc, 3) making ``model`` (built with T_ρ = 1) exact under uniform irradiance."""
+    from .relight import relight
+
+    nc = prep.n_core
+    r1 = relight(model, np.ones((len(prep.ext_point), 3)))
+    win = model.plan.window
+    o, slot = np.nonzero(win >= 0)
+    inside = np.zeros((nc, 3))
+    np.add.at(inside, o, resp(o, win[o, slot]))
+    exact = uniform_radiosity(prep, rd, prep.ext_point[:nc])
+    outside = r1.global_ + r1.local - inside  # what the global term brings from outside
+    ok = outside > 1e-3 * exact
+    T = np.where(ok, (exact - inside) / np.where(ok, outside, 1.0), 1.0)
+    T = np.clip(T, 0.5, 2.0)
+    before = float(np.abs(r1.texel / exact - 1.0).max())
+    return T, {
+        "T_rho_min": T.min(axis=0).round(5).tolist(),
+        "T_rho_mean": T.mean(axis=0).round(5).tolist(),
+        "T_rho_max": T.max(axis=0).round(5).tolist(),
+        "uniform_max_rel_error_before": round(before, 6),
+    }
+
+
+def _radial_table(rd: RdFunction, r_max: float, n: int = 8192) -> Callable:
+    """``rd`` tabulated on a geometric grid of radii (ratio 1.0015 per step: the linear
+    interpolation's relative error is below 1e-6 for the dipole) and read by ``np.interp``."""
+    r = np.geomspace(1e-3, max(r_max, 1e-2), n)
+    tab = np.asarray(rd(r), float).reshape(n, -1)
+
+    def lookup(d: np.ndarray) -> np.ndarray:
+        d = np.clip(d, r[0], r[-1])
+        return np.stack([np.interp(d, r, tab[:, c]) for c in range(tab.shape[1])], -1)
+
+    return lookup
+
+
+def uniform_radiosity(
+    prep: PreparedMesh,
+    rd: RdFunction,
+    points: np.ndarray,
+    near_edges: float = 6.0,
+    subdivisions: int = 4,
+    chunk: int = 64,
+) -> np.ndarray:
+    """B(x) = ∫_A R_d(|x − y|) dy (eq. 7.3 under unit irradiance) at ``points`` (n, 3): the faces
+    within ``near_edges`` mean edges of a point by a centroid rule on ``subdivisions``²
+    sub-triangles, the rest by the face centroid (measured on the known answer's mesh: within
+    0.02 % of :func:`direct_radiosity` with 10² sub-triangles everywhere)."""
+    from scipy.spatial import cKDTree
+
+    v, f = prep.vertices, prep.faces
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
+    cen = (p0 + p1 + p2) / 3.0
+    edge = float(np.linalg.norm(p1 - p0, axis=1).mean())
+    table = _radial_table(rd, float(np.linalg.norm(v.max(0) - v.min(0))) * 1.01)
+    sub = _subtriangle_points(prep, subdivisions)  # (F, Q, 3)
+    tree = cKDTree(cen)
+    pts = np.asarray(points, float)
+    out = np.zeros((len(pts), 3))
+    for a in range(0, len(pts), chunk):
+        x = pts[a : a + chunk]
+        far = table(np.linalg.norm(x[:, None, :] - cen[None, :, :], axis=2))  # (n, F, 3)
+        acc = (far * area[None, :, None]).sum(axis=1)
+        for k, near in enumerate(tree.query_ball_point(x, near_edges * edge)):
+            near = np.asarray(near, np.int64)
+            if len(near) == 0:
+                continue
+            fine = table(np.linalg.norm(sub[near] - x[k], axis=2))  # (m, Q, 3)
+            acc[k] += ((fine.mean(axis=1) - far[k, near]) * area[near, None]).sum(axis=0)
+        out[a : a + chunk] = acc
+        del far
+    return out
+
+
+def _subtriangle_points(prep: PreparedMesh, subdivisions: int) -> np.ndarray:
+    """(F, m², 3) centroids of the m² sub-triangles of every face."""
+    return np.einsum("qk,fkd->fqd", _subtriangle_bary(subdivisions), prep.vertices[prep.faces])
+
+
+def _subtriangle_bary(subdivisions: int) -> np.ndarray:
+    """(m², 3) barycentric centroids of the m² sub-triangles of a triangle (centroid rule)."""
+    m = int(subdivisions)
+    uu, vv = [], []
+    for a in range(m):
+        for b in range(m - a):
+            uu.append((a + 1 / 3) / m)
+            vv.append((b + 1 / 3) / m)
+            if a + b < m - 1:
+                uu.append((a + 2 / 3) / m)
+                vv.append((b + 2 / 3) / m)
+    bu, bv = np.array(uu), np.array(vv)
+    return np.stack([1 - bu - bv, bu, bv], 1)
 
 
 def direct_radiosity(
@@ -279,25 +394,12 @@ def direct_radiosity(
     mesh, by a centroid rule on ``subdivisions``² sub-triangles per face; ``irradiance(y)``
     -> (n, 3) is evaluated at the quadrature points (independent of the atlas)."""
     v, f = prep.vertices, prep.faces
-    m = int(subdivisions)
-    uu, vv = [], []
-    for a in range(m):
-        for b in range(m - a):
-            uu.append((a + 1 / 3) / m)
-            vv.append((b + 1 / 3) / m)
-            if a + b < m - 1:
-                uu.append((a + 2 / 3) / m)
-                vv.append((b + 2 / 3) / m)
-    bu, bv = np.array(uu), np.array(vv)
     p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    q = (
-        p0[:, None]
-        + bu[None, :, None] * (p1 - p0)[:, None]
-        + bv[None, :, None] * (p2 - p0)[:, None]
-    )
+    sub = _subtriangle_points(prep, subdivisions)  # (F, Q, 3)
+    nq = sub.shape[1]
     area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
-    q = q.reshape(-1, 3)
-    we = irradiance(q) * np.repeat(area / len(bu), len(bu))[:, None]
+    q = sub.reshape(-1, 3)
+    we = irradiance(q) * np.repeat(area / nq, nq)[:, None]
     out = np.zeros((len(points), 3))
     for k, x in enumerate(np.asarray(points, float)):
         out[k] = (rd(np.linalg.norm(q - x, axis=1)) * we).sum(axis=0)
