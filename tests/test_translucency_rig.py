@@ -114,6 +114,22 @@ def test_an_open_mesh_file_exits_2_before_any_frame(tmp_path):
     assert "no such file" in elsewhere.stderr and "absolute path" in elsewhere.stderr
 
 
+def test_an_inside_out_mesh_file_is_turned_out(tmp_path):
+    from engine.rigs.translucency.mesh_prep import icosphere
+    from engine.rigs.translucency.objects import volume
+
+    v, f = icosphere(10.0, 2)
+    lines = [f"v {a:.6f} {b:.6f} {c:.6f}" for a, b, c in v]
+    lines += [f"f {a + 1} {c + 1} {b + 1}" for a, b, c in f]  # every face reversed: normals in
+    _write(tmp_path / "inward.obj", "\n".join(lines) + "\n")
+    rig = tiny_rig("inward")
+    rig["object"].update(preset="mesh", mesh_file="inward.obj", target_vertices=150)
+    vv, ff = stages.object_mesh(rig, tmp_path)
+    assert volume(vv, ff) > 0  # outward, as the transport's inside/outside test needs
+    n = np.cross(vv[ff[:, 1]] - vv[ff[:, 0]], vv[ff[:, 2]] - vv[ff[:, 0]])
+    assert ((n * vv[ff].mean(axis=1)).sum(axis=1) > 0).all()  # every face normal points out
+
+
 def test_every_scene_checks_and_its_sizes_give_about_the_spots_they_promise():
     out = run_cli("check-rig", str(ROOT / "scenes" / "translucency_sphere.toml"))
     assert out.returncode == 0, out.stderr

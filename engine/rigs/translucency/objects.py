@@ -147,6 +147,8 @@ def build_object(rig: dict, rig_root: Path | None = None) -> tuple[np.ndarray, n
         m = read_mesh(path)
         v, f = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
         check_closed_manifold(v, f, where=f"[object] mesh_file = {obj['mesh_file']!r}")
+        if volume(v, f) < 0:  # consistently oriented but inside out (normals inward): the
+            f = f[:, [0, 2, 1]]  # medium is the enclosed volume either way, so turn it out
     elif preset in BUILDERS:
         v, f = BUILDERS[preset](obj["subdivisions"])
     else:

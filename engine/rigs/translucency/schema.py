@@ -39,8 +39,8 @@ SCHEMA = {
         "mesh_file": Field(
             "str",
             "",
-            doc="PLY or OBJ, relative to the rig file: one closed, outward-oriented 2-manifold "
-            "(the light walks inside its volume)",
+            doc="PLY or OBJ, relative to the rig file: one closed, consistently oriented "
+            "2-manifold (the light walks inside its volume; an inside-out mesh is turned out)",
             active_when=(("object.preset", ("mesh",)),),
         ),
         "size_mm": Field("float", 50.0, 1.0, 2000.0, doc="largest extent of the object"),
