@@ -21,6 +21,7 @@ Conventions (all lengths mm, radiosity per unit irradiance, three channels R, G,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -182,6 +183,41 @@ class RelightPlan:
             win,
             vt,
         )
+
+
+def assemble(
+    prep: PreparedMesh,
+    F0: tuple[np.ndarray, np.ndarray, np.ndarray],
+    resp: Callable,
+    T_rho: np.ndarray,
+    T_vertex: np.ndarray,
+    *,
+    eta: float,
+    dual_method: str,
+    info: dict,
+) -> HierarchicalBSSRDF:
+    """The model from its global part ``F0`` = (indptr, indices, data), the correct texel
+    response ``resp(o, s)`` and the modulation: the blending weights w from the 9×9 boundary
+    (§7.2.3), then the 7×7 kernels corrected by the global part (the synthetic §7.3 and the
+    measured §7.7 paths share this tail). ``info`` gets ``"blending"``."""
+    indptr, indices, data = F0
+    lookup = F0Lookup(indptr, indices, data.astype(np.float64), prep.n_vertices)
+    dual = dual_weights(prep, dual_method)
+    w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
+    k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
+    return HierarchicalBSSRDF(
+        prep=prep,
+        F0_indptr=indptr,
+        F0_indices=indices,
+        F0_data=data,
+        kernels=k,
+        w=w,
+        T_rho=np.asarray(T_rho, np.float32),
+        T_vertex=np.asarray(T_vertex, np.float32),
+        eta=eta,
+        dual_method=dual_method,
+        info={**info, "blending": winfo},
+    )
 
 
 def dual_weights(prep: PreparedMesh, method: str = "lumped") -> np.ndarray:

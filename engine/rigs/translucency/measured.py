@@ -63,11 +63,8 @@ import scipy.sparse as sp
 
 from ...errors import BadInput
 from .hierarchy import (
-    F0Lookup,
     HierarchicalBSSRDF,
-    corrected_kernels,
-    dual_weights,
-    fit_blending_weights,
+    assemble,
 )
 from .mesh_prep import PreparedMesh
 
@@ -737,8 +734,6 @@ def build_from_responses(
     F = R * (prep.fan_area / 3.0)[:, None, None]  # F_kj = A_k/3 R_kj (row = input)
     indptr, indices, data, sinfo = sparse_F0(F, drop_fraction)
     ginfo.update(sinfo)
-    nv = prep.n_vertices
-    lookup = F0Lookup(indptr, indices, data.astype(np.float64), nv)
     T_rho, T_vertex = modulation_texture(prep, R, far_texels)
     if profiles is not None:
         corrections = (
@@ -749,24 +744,17 @@ def build_from_responses(
         resp, linfo = local_response(prep, fits, points, corr if correction_texture else [])
     linfo["mode"] = local
     linfo["correction_texture"] = bool(correction_texture)
-    dual = dual_weights(prep, dual_method)
-    w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
-    k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
-    return HierarchicalBSSRDF(
-        prep=prep,
-        F0_indptr=indptr,
-        F0_indices=indices,
-        F0_data=data,
-        kernels=k,
-        w=w,
-        T_rho=T_rho.astype(np.float32),
-        T_vertex=T_vertex.astype(np.float32),
+    return assemble(
+        prep,
+        (indptr, indices, data),
+        resp,
+        T_rho,
+        T_vertex,
         eta=eta,
         dual_method=dual_method,
         info={
             "source": "measured (thesis §7.5–7.7)",
             "global": ginfo,
-            "blending": winfo,
             "local": linfo,
             "fits": {
                 int(k): {"c1": f.c1.tolist(), "a1": f.a1, "c2": f.c2.tolist(), "a2": f.a2}

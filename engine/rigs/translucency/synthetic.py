@@ -22,11 +22,8 @@ from collections.abc import Callable
 import numpy as np
 
 from .hierarchy import (
-    F0Lookup,
     HierarchicalBSSRDF,
-    corrected_kernels,
-    dual_weights,
-    fit_blending_weights,
+    assemble,
 )
 from .mesh_prep import PreparedMesh
 
@@ -255,30 +252,17 @@ def synthetic_model(
     interpolation is exact). Known answer: rms 1.15 / 0.80 / 0.41 % → 0.40 / 0.28 / 0.15 %."""
     indptr, indices, data, ginfo = global_matrix(prep, rd, drop_fraction, near_edges=near_edges)
     nv, nc = prep.n_vertices, prep.n_core
-    lookup = F0Lookup(indptr, indices, data.astype(np.float64), nv)
-    T_rho = np.ones((nc, 3))
     T_vertex = np.ones((nv, 3))
     resp = texel_response(prep, rd, supersample)
-    dual = dual_weights(prep, dual_method)
 
     def build(T_rho: np.ndarray, info: dict) -> HierarchicalBSSRDF:
-        w, winfo = fit_blending_weights(prep, lookup, resp, T_rho, T_vertex, dual=dual)
-        k = corrected_kernels(prep, lookup, resp, T_rho, T_vertex, w.astype(np.float64), dual=dual)
-        return HierarchicalBSSRDF(
-            prep=prep,
-            F0_indptr=indptr,
-            F0_indices=indices,
-            F0_data=data,
-            kernels=k,
-            w=w,
-            T_rho=T_rho.astype(np.float32),
-            T_vertex=T_vertex.astype(np.float32),
-            eta=eta,
+        return assemble(
+            prep, (indptr, indices, data), resp, T_rho, T_vertex, eta=eta,
             dual_method=dual_method,
-            info={"source": "synthetic (thesis §7.3)", "global": ginfo, "blending": winfo, **info},
-        )
+            info={"source": "synthetic (thesis §7.3)", "global": ginfo, **info},
+        )  # fmt: skip
 
-    model = build(T_rho, {})
+    model = build(np.ones((nc, 3)), {})
     if not calibrate:
         return model
     T_rho, cinfo = _calibrated_modulation(prep, rd, model, resp)
