@@ -9,6 +9,7 @@ from engine.errors import BadInput
 from engine.rigs.translucency.mesh_prep import check_closed_manifold, icosphere, prepare_mesh
 from engine.rigs.translucency.model_io import read_translucency_model, write_translucency_model
 from engine.rigs.translucency.relight import DirectionalLight, relight
+from engine.rigs.translucency.shared_pattern import SharedPatternProduct, drjit_llvm_available
 from engine.rigs.translucency.synthetic import _dipole_Rd, direct_radiosity, synthetic_model
 
 # a homogeneous medium whose transport length 1/σ't (4–6.7 mm) is about twice the edge
@@ -66,6 +67,44 @@ def test_relight_is_linear(model):
     b = relight(model, 2.0 * e1 + 0.5 * e2).texel
     b12 = 2.0 * relight(model, e1).texel + 0.5 * relight(model, e2).texel
     np.testing.assert_allclose(b, b12, rtol=1e-4, atol=1e-6 * np.abs(b).max())
+
+
+@pytest.mark.skipif(not drjit_llvm_available(), reason="no Dr.Jit LLVM backend")
+def test_shared_pattern_product_equals_the_scipy_interleaved_product(model):
+    v = model.n_vertices
+    x = np.random.default_rng(2).random((v, 3)).astype(np.float32)
+    ref = (model.F0T_interleaved @ x.ravel()).reshape(v, 3)
+    prod = model.F0T_product(backend="drjit")
+    assert prod.backend == "drjit" and prod.precision == "float32"
+    y = prod(x)
+    np.testing.assert_allclose(y, ref, rtol=1e-5, atol=1e-6 * np.abs(ref).max())
+    # float16 values: at most 2⁻¹¹ relative per entry, far less on the sums
+    half = model.F0T_product("float16", backend="drjit")
+    assert half.precision == "float16"
+    np.testing.assert_allclose(half(x), ref, rtol=0, atol=5e-4 * np.abs(ref).max())
+    # whole frames against today's scipy product
+    ne = len(model.prep.ext_point)
+    e = np.random.default_rng(3).random((ne, 3)).astype(np.float32)
+    a, b = relight(model, e, backend="drjit").texel, relight(model, e, backend="scipy").texel
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6 * np.abs(b).max())
+
+
+def test_shared_pattern_product_scipy_fallback_and_padding():
+    rng = np.random.default_rng(4)
+    rows = np.concatenate([np.zeros(150, int), rng.integers(0, 7, 40)])  # a row of 3 segments
+    cols = rng.integers(0, 11, len(rows))
+    vals = rng.normal(size=(len(rows), 3)).astype(np.float32)  # duplicates are summed
+    x = rng.normal(size=(11, 3)).astype(np.float32)
+    ref = np.stack(
+        [np.bincount(rows, vals[:, c] * x[cols, c], minlength=7) for c in range(3)], axis=1
+    )
+    sc = SharedPatternProduct(rows, cols, vals, 7, 11, backend="scipy", precision="float16")
+    assert sc.backend == "scipy" and sc.precision == "float32"
+    np.testing.assert_allclose(sc(x), ref, rtol=1e-5, atol=1e-5)
+    if drjit_llvm_available():
+        dr_ = SharedPatternProduct(rows, cols, vals, 7, 11, backend="drjit")
+        np.testing.assert_allclose(dr_(x), ref, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(dr_._scipy(x), ref, rtol=1e-5, atol=1e-5)  # read back
 
 
 def test_lights_give_fresnel_weighted_irradiance(model):

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .mesh_prep import PreparedMesh
+from .shared_pattern import SharedPatternProduct, interleaved_csr
 
 KERNEL = 7
 HALF = KERNEL // 2
@@ -99,35 +100,45 @@ class HierarchicalBSSRDF:
         """F⁰ᵀ per channel (row = output vertex), float32: the relight's mat-vecs."""
         return [self.F0(c).T.tocsr().astype(np.float32) for c in range(3)]
 
+    def _F0T_pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(output j, input i, F⁰_ij (nnz, 3) float32) of every stored pair."""
+        i = np.repeat(np.arange(self.n_vertices, dtype=np.int64), np.diff(self.F0_indptr))
+        return self.F0_indices.astype(np.int64), i, self.F0_data.astype(np.float32)
+
     @cached_property
     def F0T_interleaved(self) -> sp.csr_matrix:
         """F⁰ᵀ of the three channels as one (3V, 3V) float32 CSR with int32 indices, entry
-        (3j + c, 3i + c) = F⁰_ij[c]: one sparse product per frame on the (V, 3) vertex
-        irradiance flattened row-major (the channels of a vertex share a cache line)."""
+        (3j + c, 3i + c) = F⁰_ij[c]: the scipy form of :meth:`F0T_product` (its fallback and
+        the benchmark's baseline), on the (V, 3) vertex irradiance flattened row-major."""
         v = self.n_vertices
-        i = np.repeat(np.arange(v, dtype=np.int64), np.diff(self.F0_indptr))
-        j = self.F0_indices.astype(np.int64)
-        rows = (3 * j[:, None] + np.arange(3)).ravel()
-        cols = (3 * i[:, None] + np.arange(3)).ravel()
-        m = sp.csr_matrix(
-            (self.F0_data.astype(np.float32).ravel(), (rows, cols)), shape=(3 * v, 3 * v)
-        )
-        m.indices = m.indices.astype(np.int32)
-        m.indptr = m.indptr.astype(np.int32) if m.nnz < 2**31 else m.indptr
-        return m
+        return interleaved_csr(*self._F0T_pairs(), v, v)
+
+    def F0T_product(
+        self, precision: str = "float32", backend: str = "auto"
+    ) -> SharedPatternProduct:
+        """F⁰ᵀ as one three-channel product on (V, 3) (:mod:`.shared_pattern`: each pair's
+        column index read once; Dr.Jit llvm where available, else :attr:`F0T_interleaved`),
+        built once per ``precision`` and ``backend``."""
+        cache = self.__dict__.setdefault("_products", {})
+        key = ("F0T", precision, backend)
+        if key not in cache:
+            v = self.n_vertices
+            cache[key] = SharedPatternProduct(
+                *self._F0T_pairs(), v, v, backend=backend, precision=precision
+            )
+        return cache[key]
+
+    def _local_pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        nc = self.prep.n_core
+        win = self.plan.window
+        o, slot = np.nonzero(win >= 0)
+        s = win[o, slot]
+        return o, s, self.kernels.reshape(nc, -1, 3)[o, slot].astype(np.float32)
 
     @cached_property
     def local_matrix(self) -> sp.csr_matrix:
         """The 7×7 gather kernels as one (3 Nc, 3 Ne) float32 CSR (interleaved channels)."""
-        nc = self.prep.n_core
-        ne = len(self.prep.ext_point)
-        win = self.plan.window
-        o, slot = np.nonzero(win >= 0)
-        s = win[o, slot]
-        k = self.kernels.reshape(nc, -1, 3)[o, slot]  # (P, 3)
-        rows = (3 * o[:, None] + np.arange(3)).ravel()
-        cols = (3 * s[:, None] + np.arange(3)).ravel()
-        return sp.csr_matrix((k.astype(np.float32).ravel(), (rows, cols)), shape=(3 * nc, 3 * ne))
+        return interleaved_csr(*self._local_pairs(), self.prep.n_core, len(self.prep.ext_point))
 
     def sparsified(self, drop_fraction: float) -> HierarchicalBSSRDF:
         """The same model with F⁰ thresholded again (§7.8.2, :func:`sparsify_F0`)."""

@@ -86,9 +86,20 @@ def illumination_map(
 def relight(
     model: HierarchicalBSSRDF,
     irradiance: np.ndarray | list[DirectionalLight | PointLight],
+    precision: str = "float32",
+    backend: str = "auto",
 ) -> Radiosity:
     """Radiosity of the model under ``irradiance``: an (Ne, 3) illumination map (entering
     irradiance per extended texel, W/mm²) or a list of lights (then :func:`illumination_map`).
+
+    F⁰ᵀ runs as one three-channel shared-pattern product (:mod:`.shared_pattern`, Dr.Jit llvm
+    where available, else scipy): float32, equal to the interleaved scipy product to round-off
+    (``backend="scipy"`` runs that, ``"drjit"`` insists on the kernel). The local gather stays
+    the scipy interleaved product (the kernel measured slower there: 8.3 vs 6.1 ms, 49 pairs a
+    row). ``precision="float16"`` stores F⁰'s values as scaled halves (half the bytes):
+    measured on the 10 k-vertex benchmark (drop 0.01) it adds 4.1e-5 relative rms (9.7e-5 max
+    |Δ|/peak) to the F⁰ product and 1.7e-5 relative rms (6.8e-5 max |Δ|/peak) to the relit
+    texels (the benchmark prints both).
     """
     if not isinstance(irradiance, np.ndarray):
         irradiance = illumination_map(model, irradiance)
@@ -98,7 +109,7 @@ def relight(
     e_core = e_ext[:nc]
     # global branch (eq. 7.14, 7.10, B^d, 7.12–7.13)
     eg = plan.dual @ e_core
-    b = (model.F0T_interleaved @ eg.ravel()).reshape(eg.shape)  # one product, 3 channels
+    b = model.F0T_product(precision, backend)(eg)  # one product, 3 channels
     x = (e_core[:, None, :] * model.prep_bary32[:, :, None] * model.w).reshape(3 * nc, 3)
     b += plan.corner @ x
     b /= model.T_vertex
