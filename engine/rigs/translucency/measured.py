@@ -411,7 +411,10 @@ def fit_two_exponentials(
         for c in range(3):
             a[c * n : (c + 1) * n, 1 + c] = 1.0
         sol, *_ = np.linalg.lstsq(a, ly.T.ravel(), rcond=None)
-        return sol[0], np.exp(sol[1:])
+        if not sol[0] <= 0.0:  # a falloff: a rising (or undetermined) slope is clamped to 0,
+            sol[0] = 0.0  # the intercepts then the least squares with it (one constraint)
+            sol[1:] = ly.mean(axis=0)
+        return sol[0], np.exp(np.clip(sol[1:], -700.0, 700.0))
 
     a1, c1 = shared_slope(d[far], np.log(y[far]))
     a1 = min(a1, -1e-6)

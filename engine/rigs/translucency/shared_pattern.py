@@ -43,13 +43,26 @@ LANES = 16  # interleaving width of the stored segments (a packet of AVX-512 lan
 UNROLL = 4  # pairs per loop step (SEG % UNROLL == 0)
 
 
+AUTO_MIN_PAIRS = 1_000_000  # below this ``backend="auto"`` keeps scipy (a few ms either way)
+
+
 def drjit_llvm_available() -> bool:
-    """True where ``drjit`` imports and its LLVM backend initialises."""
+    """True where ``drjit`` imports and its LLVM backend initialises. Before the first import
+    of drjit in this process the project's variant probe runs (:mod:`engine.sim.mitsuba_env`,
+    in a subprocess, cached): it sets ``DRJIT_LIBLLVM_PATH`` where the default libLLVM would
+    abort, and says whether an LLVM variant works here at all."""
+    import sys
+
     try:
+        if "drjit" not in sys.modules:
+            from ...sim.mitsuba_env import choose_variant
+
+            if not choose_variant("llvm").variant.startswith("llvm"):
+                return False
         import drjit as dr
 
         return bool(dr.has_backend(dr.JitBackend.LLVM))
-    except Exception:  # ImportError, or a missing libLLVM
+    except Exception:  # ImportError, no usable variant, or a missing libLLVM
         return False
 
 
@@ -71,7 +84,8 @@ def interleaved_csr(
 class SharedPatternProduct:
     """``y = A x`` for x (n_cols, 3) → y (n_rows, 3), pairs (rows, cols) with values (P, 3).
 
-    ``backend``: ``"auto"`` (Dr.Jit llvm where available, else scipy), ``"drjit"`` or
+    ``backend``: ``"auto"`` (Dr.Jit llvm where available and the product holds at least
+    ``AUTO_MIN_PAIRS`` pairs, else scipy), ``"drjit"`` or
     ``"scipy"``; ``precision``: ``"float32"`` (default) or ``"float16"`` (Dr.Jit only, see the
     module docstring). Duplicate pairs are summed, as scipy does."""
 
@@ -97,7 +111,8 @@ class SharedPatternProduct:
         self._pairs = (np.asarray(rows), np.asarray(cols), np.asarray(vals, np.float32))
         self._csr: sp.csr_matrix | None = None
         self.precision = "float32"
-        use_dr = backend == "drjit" or (backend == "auto" and drjit_llvm_available())
+        big = len(rows) >= AUTO_MIN_PAIRS
+        use_dr = backend == "drjit" or (backend == "auto" and big and drjit_llvm_available())
         if use_dr and not drjit_llvm_available():
             raise RuntimeError("backend='drjit': drjit or its LLVM backend is not available")
         self.backend = "drjit" if use_dr else "scipy"
