@@ -623,10 +623,12 @@ def validate_room(
 
     Renders: the truth (``path``) with seeds 1 and 2 at ``max_depth`` 2 (direct light: emitter
     → surface → camera) and at ``max_depth`` (all), and the light field with each of
-    ``integrators`` at seed 3 likewise. Indirect = all − direct. Every figure is ``rel_rms``
-    (:func:`rel_rms`) against the mean of the two truth seeds; ``truth_noise`` is
-    ``rel_rms(seed 1, seed 2)/√2`` (one truth image's noise), ``truth_mean_noise`` half of
-    ``rel_rms(seed 1, seed 2)`` (the mean's). The luminaire's internal bounces (reflectors)
+    ``integrators`` at seeds 3 and 4 likewise. Indirect = all − direct. ``rel_rms_<i>_<part>``
+    (:func:`rel_rms`) compares the mean of the light field's two seeds with the mean of the
+    truth's two; ``truth_noise`` is ``rel_rms(seed 1, seed 2)/√2`` (one truth image's noise),
+    ``truth_mean_noise`` and ``lightfield_mean_noise`` half of the two seeds' ``rel_rms`` (the
+    means' noise); ``excess`` = ``√(rel_rms² − both means' noise²)`` (0 if negative): the
+    difference that noise does not explain. The luminaire's internal bounces (reflectors)
     count as depth in the truth, so its direct part is exact for luminaires without
     reflectors only (``reflector_bounces`` says whether the luminaire has any).
 
@@ -634,9 +636,9 @@ def validate_room(
     -------
     dict
         ``truth`` / ``lightfield_<integrator>``: ``{"direct", "indirect", "all"}`` images;
-        ``figures``: ``rel_rms_<integrator>_<part>``, ``truth_noise_<part>``,
-        ``truth_mean_noise_<part>``, ``power_ratio_<integrator>_<part>`` (Σ light field /
-        Σ truth), ``wall_s``.
+        ``figures``: ``rel_rms_<integrator>_<part>``, ``lightfield_mean_noise_<i>_<part>``,
+        ``excess_<i>_<part>``, ``truth_noise_<part>``, ``truth_mean_noise_<part>``,
+        ``power_ratio_<integrator>_<part>`` (Σ light field / Σ truth), ``wall_s``.
     """
     t0 = time.perf_counter()
     data = _source(str(source))
@@ -656,13 +658,22 @@ def validate_room(
         fig[f"truth_noise_{part}"] = diff / math.sqrt(2.0)
         fig[f"truth_mean_noise_{part}"] = diff / 2.0
     for integ in integrators:
-        d = render_room(source, room, integ, 2, resolution, spp, 3, variant)
-        a = render_room(source, room, integ, max_depth, resolution, spp, 3, variant)
-        imgs = {"direct": d, "all": a, "indirect": a - d}
+        runs = {}
+        for seed in (3, 4):
+            d = render_room(source, room, integ, 2, resolution, spp, seed, variant)
+            a = render_room(source, room, integ, max_depth, resolution, spp, seed, variant)
+            runs[seed] = {"direct": d, "all": a, "indirect": a - d}
+        imgs = {k: 0.5 * (runs[3][k] + runs[4][k]) for k in runs[3]}
         out[f"lightfield_{integ}"] = imgs
         for part, img in imgs.items():
             ref = out["truth"][part]
-            fig[f"rel_rms_{integ}_{part}"] = rel_rms(img, ref)
+            err = rel_rms(img, ref)
+            lf_noise = rel_rms(runs[3][part], runs[4][part]) / 2.0
+            fig[f"rel_rms_{integ}_{part}"] = err
+            fig[f"lightfield_mean_noise_{integ}_{part}"] = lf_noise
+            # what the noise of both means does not explain (0 when noise explains it all)
+            excess = err**2 - lf_noise**2 - fig[f"truth_mean_noise_{part}"] ** 2
+            fig[f"excess_{integ}_{part}"] = math.sqrt(max(excess, 0.0))
             fig[f"power_ratio_{integ}_{part}"] = float(img.sum() / ref.sum())
     desc_shapes = luminaire.get("shapes", [])
     fig["reflector_bounces"] = any(
