@@ -196,7 +196,11 @@ def wheel_platforms(filename: str) -> list[str]:
     # compressed tag sets, e.g. manylinux_2_17_x86_64.manylinux2014_x86_64
     for one in tag.split("."):
         if _BLENDER_EXT:
-            out += _BLENDER_EXT.blender_platforms_from_wheel_platform(one)
+            many = getattr(_BLENDER_EXT, "blender_platforms_from_wheel_platform", None)
+            if many is not None:  # Blender 4.3+: a list
+                out += many(one)
+            else:  # Blender 4.2: blender_platform_from_wheel_platform, one name
+                out.append(_BLENDER_EXT.blender_platform_from_wheel_platform(one))
         else:
             out.append(one)
     return sorted(set(out))
