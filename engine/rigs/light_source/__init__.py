@@ -29,6 +29,7 @@ from .figures import FIGURE_SPECS, scene_figures
 from .presets import PRESETS
 from .schema import SCHEMA
 from .stages import calibration, check_rig, fit, plan_frames, resize, simulate_frame
+from .tm25 import TM25_VERB
 from .validation import validate
 from .validation_report import report
 
@@ -41,6 +42,7 @@ KIND = RigKind(
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
     presets=PRESETS,
+    verbs=(TM25_VERB,),
 )
 
 __all__ = [

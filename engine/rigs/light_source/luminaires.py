@@ -372,6 +372,10 @@ def validate_luminaire(desc: dict, source: str = "luminaire") -> dict:
     BadInput
         With one line per problem, ``"<source>: <key path>: <value> …; allowed …"``.
     """
+    if isinstance(desc, dict) and "ray_file" in desc:  # an IES TM-25 ray file (tm25.py)
+        from .tm25 import validate_ray_luminaire
+
+        return validate_ray_luminaire(desc, source)
     problems: list[str] = []
     p = f"{source}: "
     if not isinstance(desc, dict):
@@ -507,6 +511,10 @@ def point_solid_angle_factor(cone_deg: float, blend_deg: float) -> float:
 
 def emitted_power(desc: dict) -> np.ndarray:
     """Emitted power per RGB channel (W) before any reflector: ``Σ π L A + Σ ∫ I dω``."""
+    if "ray_file" in desc:  # the rays' flux, or what scale_to_power set
+        from .tm25 import ray_emitted_power
+
+        return ray_emitted_power(desc)
     total = np.zeros(3)
     for s in desc["shapes"]:
         if s["material"]["type"] == "emitter":
@@ -537,6 +545,8 @@ def scale_to_power(desc: dict, power_w: float) -> dict:
     if not p > 0:
         raise BadInput(f"luminaire {desc.get('name')!r}: emitters give off no power to scale")
     k = float(power_w) / p
+    if "ray_file" in desc:  # every photon of the ray source carries power_w / n
+        return {**desc, "ray_file": {**desc["ray_file"], "power_w": float(power_w)}}
     out = dict(desc)
     out["shapes"] = [dict(s, material=dict(s["material"])) for s in desc["shapes"]]
     out["points"] = [dict(q) for q in desc["points"]]
@@ -583,6 +593,10 @@ def luminaire_diameter_mm(desc: dict) -> float:
     """
     pts = [np.asarray(s["vertices"], float) for s in desc["shapes"]]
     pts += [np.asarray([q["position"]], float) for q in desc["points"]]
+    if "ray_file" in desc:  # the ray starts' bounding box
+        from .tm25 import ray_extent_xy
+
+        pts = [np.pad(ray_extent_xy(desc), ((0, 0), (0, 1)))]
     allp = np.concatenate(pts)
     ext = allp.max(axis=0) - allp.min(axis=0)
     return float(max(ext[0], ext[1]))

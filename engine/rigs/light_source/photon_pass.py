@@ -19,7 +19,7 @@ from ...sim.runtime import CancelFn, ProgressFn, check_cancel, mitsuba, report
 from .bases import FilterBasis1D, FilterGrid, film_scale
 from .luminaire_geometry import rig_offset, sensor_follows_filter
 from .luminaires import scale_to_power, validate_luminaire
-from .photon_transport import MAX_DEPTH, Photons
+from .photon_transport import MAX_DEPTH, make_photons
 from .profiles import filter_profile
 from .reconstruction import MeasurementPlane
 
@@ -221,7 +221,7 @@ def photon_pass(
     t_start = time.perf_counter()
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
     n_total = int(photons if photons is not None else rig["simulation"]["photons"])
-    tracer = Photons(mi, desc, rig_offset(rig), max_depth)
+    tracer = make_photons(mi, desc, rig_offset(rig), max_depth)
     splat = _Splat(grid, plane, tracer.one_colour, sensor_follows_filter(rig))
     crossed = np.zeros(3)
     lost = 0.0

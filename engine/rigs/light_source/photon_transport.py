@@ -282,3 +282,13 @@ class Photons:
         nd = h.nd / np.linalg.norm(h.nd, axis=1)[:, None]
         o = (p + (self.eps * h.side)[:, None] * h.nf)[alive]
         return o, nd[alive], w[alive], w_ref[alive]
+
+
+def make_photons(mi, desc: dict, offset: np.ndarray, max_depth: int = MAX_DEPTH):
+    """:class:`Photons` of a luminaire description, or for a ray file (``"ray_file"`` in the
+    description) its smoothed :class:`tm25.RaySource` (free space, no Mitsuba)."""
+    if "ray_file" in desc:
+        from .tm25 import ray_source
+
+        return ray_source(desc, offset)
+    return Photons(mi, desc, offset, max_depth)

@@ -379,6 +379,10 @@ def ground_truth_irradiance(
     numpy.ndarray, shape (resolution, resolution, 3)
         ``E[i, j]`` W/m², ``i`` along x, ``j`` along y (the convention of M's images).
     """
+    if "ray_file" in luminaire:  # no mesh: splat the smoothed ray source itself (tm25.py)
+        from .tm25 import splat_truth
+
+        return splat_truth(rig, luminaire, distance_mm, size_mm, resolution, photons, rng)
     mi, _ = mitsuba(variant)
     geom = _rig_geometry(rig, luminaire)
     z = float(distance_mm)

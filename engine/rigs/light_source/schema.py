@@ -26,10 +26,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "source": Field(
             "str",
             "preset",
-            choices=("preset", "file"),
+            choices=("preset", "file", "ray_file"),
             label="Source",
             doc="preset: one of the built-in luminaires; file: a luminaire description (JSON, "
-            "see docs/light-source.md) such as Blender's export of a collection or light.",
+            "see docs/light-source.md) such as Blender's export of a collection or light; "
+            "ray_file: an IES TM-25 ray file (a vendor's measured LED), photons drawn from its "
+            'rays with a smoothing kernel (docs/light-source.md, "TM-25 ray files").',
         ),
         "preset": Field(
             "str",
@@ -44,6 +46,34 @@ SCHEMA: dict[str, dict[str, Field]] = {
             label="Luminaire file",
             doc="source = file: the luminaire description, relative to the rig file.",
             active_when=(("luminaire.source", ("file",)),),
+        ),
+        "ray_file": Field(
+            "path",
+            "luminaire.ray",
+            label="Ray file",
+            doc="source = ray_file: the IES TM-25 ray file, relative to the rig file; its "
+            "frame is the luminaire frame (mm, front at z = 0, light towards +z).",
+            active_when=(("luminaire.source", ("ray_file",)),),
+        ),
+        "ray_kernel_mm": Field(
+            "float",
+            0.0,
+            0.0,
+            100.0,
+            label="Ray kernel (position)",
+            doc="source = ray_file: standard deviation of the Gaussian smoothing of the ray "
+            "start points across each ray (mm); 0 = Scott's rule from the ray set.",
+            active_when=(("luminaire.source", ("ray_file",)),),
+        ),
+        "ray_kernel_deg": Field(
+            "float",
+            0.0,
+            0.0,
+            30.0,
+            label="Ray kernel (direction)",
+            doc="source = ray_file: standard deviation of the Gaussian smoothing of the ray "
+            "directions (degrees); 0 = Scott's rule from the ray set.",
+            active_when=(("luminaire.source", ("ray_file",)),),
         ),
         "power_w": Field(
             "float",

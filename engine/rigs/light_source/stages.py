@@ -56,6 +56,12 @@ def load_rig_luminaire(rig: dict, root: Path | None) -> dict:
     lum = rig["luminaire"]
     if lum["source"] == "preset":
         desc = preset_luminaire(lum["preset"])
+    elif lum["source"] == "ray_file":
+        from .tm25 import ray_luminaire
+
+        desc = ray_luminaire(
+            (root or Path.cwd()) / lum["ray_file"], lum["ray_kernel_mm"], lum["ray_kernel_deg"]
+        )
     else:
         desc = load_luminaire((root or Path.cwd()) / lum["file"])
     return scale_to_power(desc, lum["power_w"])
@@ -68,6 +74,12 @@ def luminaire_position(rig: dict) -> tuple[float, float, float]:
 
 def check_rig(rig: dict) -> list[str]:
     problems = []
+    if rig["luminaire"]["source"] == "ray_file" and rig["simulation"]["reference_spp"] > 0:
+        problems.append(
+            f"[simulation] reference_spp: {rig['simulation']['reference_spp']}: the Mitsuba "
+            "reference renders need a luminaire mesh, a ray file has none; allowed: 0 with "
+            '[luminaire] source = "ray_file"'
+        )
     for dist in rig["validation"]["distances_mm"]:
         if dist <= rig["luminaire"]["distance_mm"]:
             problems.append(
@@ -117,7 +129,8 @@ def calibration(rig: dict) -> dict:
         SIMULATED_TRUTH: {
             "simulator": "acquisition_lab light-source photon pass",
             "truth": "Mitsuba ptracer render of the rig's [luminaire] (closed form for the "
-            "Lambertian disk preset)",
+            "Lambertian disk preset; for a ray file, a splat of its smoothed ray source with "
+            "its own seed)",
             "luminaire": copy.deepcopy(rig["luminaire"]),
         },
     }

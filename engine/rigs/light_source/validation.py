@@ -31,6 +31,10 @@ def luminaire_half_extent_mm(desc: dict, rig: dict) -> tuple[float, float]:
     mesh = luminaire_mesh(desc)
     v = np.asarray(mesh["vertices"], float).reshape(-1, 3)
     pts = [v[:, :2]] if len(v) else []
+    if "ray_file" in desc:  # the ray starts' x-y bounding box
+        from .tm25 import ray_extent_xy
+
+        pts = [ray_extent_xy(desc)]
     pts += [np.asarray([p["position"][:2]]) for p in desc.get("points", [])]
     xy = np.concatenate(pts) if pts else np.zeros((1, 2))
     lum = rig["luminaire"]
@@ -193,6 +197,8 @@ def _truth_pair(rig, lum, disk, z, x, photons, rng) -> tuple[np.ndarray, np.ndar
     size = float(x[-1] - x[0]) * res / (res - 1)
     half = max(1, photons // 2)
     t1, t2 = (_rgb(ground_truth_irradiance(rig, lum, z, size, res, half, rng)) for _ in range(2))
+    if "ray_file" in lum:
+        return t1, t2, f"smoothed ray source splatted, two independent runs of {half:,} photons"
     return t1, t2, f"Mitsuba ptracer, two independent renders of {half:,} photons"
 
 

@@ -297,11 +297,11 @@ def trace_budget(
     from ...sim.runtime import mitsuba
     from .luminaire_geometry import rig_offset, sensor_follows_filter
     from .luminaires import scale_to_power, validate_luminaire
-    from .photon_transport import MAX_DEPTH, Photons
+    from .photon_transport import MAX_DEPTH, make_photons
 
     mi, _ = mitsuba(variant)
     desc = scale_to_power(validate_luminaire(luminaire), float(rig["luminaire"]["power_w"]))
-    tracer = Photons(mi, desc, rig_offset(rig), MAX_DEPTH)
+    tracer = make_photons(mi, desc, rig_offset(rig), MAX_DEPTH)
     budget = PhotonBudget(
         grid, plane, sensor_follows_filter=sensor_follows_filter(rig), **budget_options
     )
