@@ -174,6 +174,63 @@ class ACQLAB_OT_light_source_import(Operator):
         return {"FINISHED"}
 
 
+class ACQLAB_OT_light_source_import_ray_file(Operator):
+    """Import an IES TM-25 ray file as a light-field light: its rays binned into the staged
+    rig's filter grid and onto M (no smoothing), reconstructed (eq. 6.6) and built as the same
+    gobo spot lights as Import Light"""
+
+    bl_idname = "acqlab.light_source_import_ray_file"
+    bl_label = "Import Ray File"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(
+        name="Ray file",
+        description="IES TM-25 ray file (default: the staged rig's luminaire ray file)",
+        subtype="FILE_PATH",
+        default="",
+    )
+
+    def execute(self, context):
+        from ....engine.rigs.light_source.tm25 import ray_file_to_model
+        from ...rig_bridge import rig_root, staged_rig
+
+        group = rig_group(context, KIND)
+        root = rig_root(group)
+        path = self.filepath or getattr(group.luminaire, prop_name("ray_file"), "")
+        if not path:
+            self.report({"ERROR"}, "no ray file: choose one")
+            return {"CANCELLED"}
+        path = Path(bpy.path.abspath(path))
+        if not path.is_absolute() and root is not None:
+            path = root / path
+        model_dir = run_folder(context) / "ray_file_model" / path.stem
+        try:
+            rig = staged_rig(group, root)
+            results = ray_file_to_model(path, rig, model_dir)
+            empty = build_light.import_light(
+                context,
+                str(model_dir),
+                mode=group.import_mode,
+                far_field=group.far_field,
+                strength=group.strength,
+                name=path.stem,
+            )
+        except BadInput as exc:
+            return report_problems(self, exc)
+        except (OSError, RuntimeError, ValueError, KeyError, TypeError) as exc:
+            self.report({"ERROR"}, f"{path}: cannot import ({exc})")
+            return {"CANCELLED"}
+        group.light_object = empty
+        group.model_dir = str(model_dir)
+        n = len(build_light.light_parts(empty)["spot"])
+        self.report(
+            {"INFO"},
+            f"{empty.name}: {n} spot light(s) from {results['ray_file_rays_binned']:,} of "
+            f"{results['ray_file_rays']:,} rays of {path.name}, lit only inside the measured cone",
+        )
+        return {"FINISHED"}
+
+
 class ACQLAB_OT_light_source_far_field(Operator):
     """Render the light-field light's near field (spots) or its far field (IES light)"""
 
@@ -213,5 +270,6 @@ CLASSES = (
     ACQLAB_OT_light_source_reconstruct,
     ACQLAB_OT_light_source_validate,
     ACQLAB_OT_light_source_import,
+    ACQLAB_OT_light_source_import_ray_file,
     ACQLAB_OT_light_source_far_field,
 )

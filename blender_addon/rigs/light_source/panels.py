@@ -64,6 +64,7 @@ def draw_import(layout, context, group) -> None:
             warn.prop(group, "import_mode", text="Import as")
     draw_coverage(box, group)
     box.operator("acqlab.light_source_import", icon="LIGHT")
+    box.operator("acqlab.light_source_import_ray_file", icon="LIGHT_AREA")
     if group.light_object is not None:
         box.label(text=group.light_object.name, icon="EMPTY_AXIS")
         row = box.row(align=True)

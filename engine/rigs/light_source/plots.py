@@ -48,7 +48,15 @@ def plot_mosaic(lf, path: str | Path, title: str = "") -> Path:
     return save_png(fig, path, dpi=90)
 
 
-def plot_comparison(truth, near, far, path: str | Path, title: str, extent_mm: float) -> Path:
+def plot_comparison(
+    truth,
+    near,
+    far,
+    path: str | Path,
+    title: str,
+    extent_mm: float,
+    truth_label: str = "ground truth (Mitsuba)",
+) -> Path:
     """Ground truth, near-field reconstruction, far field (IES) and their differences."""
     plt = pyplot()
     h = extent_mm / 2
@@ -58,7 +66,7 @@ def plot_comparison(truth, near, far, path: str | Path, title: str, extent_mm: f
     for ax, img, name in zip(
         axes[0],
         (truth, near, far),
-        ("ground truth (Mitsuba)", "near field (light field)", "far field (IES)"),
+        (truth_label, "near field (light field)", "far field (IES)"),
         strict=True,
     ):
         im = _show(ax, img, ext, vmax)

@@ -428,6 +428,7 @@ def _save_plane(st: _Setting, p: dict, row: dict, far_best: np.ndarray) -> None:
 
     tag = f"{int(round(p['dist']))}mm"
     name = st.rig["name"]
+    label = {"truth_label": "ground truth (ray source)"} if "ray_file" in st.lum else {}
     plots.plot_comparison(
         p["truth"],
         p["near"],
@@ -435,6 +436,7 @@ def _save_plane(st: _Setting, p: dict, row: dict, far_best: np.ndarray) -> None:
         st.vdir / f"compare_{tag}.png",
         title=f"{name}: window at {p['dist'] / 1000:g} m (far field from its best centre)",
         extent_mm=p["size"],
+        **label,
     )
     plots.plot_comparison(
         p["lit_truth"],
@@ -443,6 +445,7 @@ def _save_plane(st: _Setting, p: dict, row: dict, far_best: np.ndarray) -> None:
         st.vdir / f"lit_plane_{tag}.png",
         title=f"{name}: lit plane at {p['dist'] / 1000:g} m",
         extent_mm=row["lit_plane_size_mm"],
+        **label,
     )
     np.savez_compressed(
         st.vdir / f"plane_{tag}.npz",
