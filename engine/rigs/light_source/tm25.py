@@ -964,13 +964,14 @@ def model_to_rays(
     n_rays: int,
     seed: int = 0,
     cell_uv_mm: float | None = None,
-    cell_st_px: float = 4.0,
+    cell_st_px: float = 8.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Rays leaving S drawn from a model's importance sampler, made non-negative.
 
     ``n_rays`` photons of :meth:`sampler.PhotonTable.emit_photons` (their start points on S,
     the channel mean as flux in W), non-negative by :func:`_cell_clamp` (cells: ``cell_uv_mm``
-    on S, default the filter spacing, × ``cell_st_px`` pixels of M), zero-flux rays dropped,
+    on S, default one acquisition filter's width, × ``cell_st_px`` pixels of M), zero-flux
+    rays dropped,
     positions moved into the luminaire's frame (front at z = 0: S is at
     ``z = luminaire distance``), so that the file used as a ``ray_file`` luminaire at the same
     distance starts its rays on S. Returns positions, directions, flux and the report
@@ -990,7 +991,10 @@ def model_to_rays(
     power = np.asarray(power, np.float64)
     if power.ndim == 2:
         power = power.mean(axis=1)
-    cell_uv = float(cell_uv_mm or min(lf.grid.u.spacing, lf.grid.v.spacing))
+    # cells as wide as one acquisition filter on S: the dual's negative lobes cancel inside
+    # them (measured on light_ray_file_led: 0.63 % of the power removed at 30 mm, 4.2 % at
+    # 15 mm, 8.4 % at 7.5 mm; docs/light-source.md "TM-25 export")
+    cell_uv = float(cell_uv_mm or min(lf.grid.u.acquisition_width, lf.grid.v.acquisition_width))
     cell_st = float(cell_st_px) * float(min(lf.plane.pixel_size))
     flux, removed = _cell_clamp(pos, dirs, power, lf, cell_uv, cell_st)
     model_power = float(np.mean(np.atleast_1d(lf.total_power())))
