@@ -30,6 +30,7 @@ from .presets import PRESETS
 from .room_cli import ROOM_VERB
 from .schema import SCHEMA
 from .stages import calibration, check_rig, fit, plan_frames, resize, simulate_frame
+from .tm25 import TM25_VERB
 from .validation import validate
 from .validation_report import report
 
@@ -42,7 +43,7 @@ KIND = RigKind(
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
     presets=PRESETS,
-    verbs=(ROOM_VERB,),
+    verbs=(ROOM_VERB, TM25_VERB),
 )
 
 __all__ = [
