@@ -611,8 +611,9 @@ def test_translucency_concave_starfruit_leaves_more_unseen(tmp_root):
     strict=False,
     reason="the issue's goal, not met (measured path with spot profiles, test size, "
     "2026-12-15): relit_rel_rms shadow edge / back light: horse 0.229 / 0.225 vs best-fit "
-    "dipole 0.228 / 0.202 (a tie); duck 0.374 / 0.234 vs 0.386 / 0.125; the sphere 0.128 / "
-    "0.129 vs 0.116 / 0.110",
+    "dipole 0.230 / 0.206 (a tie); duck 0.374 / 0.234 vs 0.388 / 0.127; the sphere 0.128 / "
+    "0.129 vs 0.111 / 0.106 (at 1500 vertices and 1068 spots the horse is 0.094 / 0.086 vs "
+    "0.176 / 0.171: docs/translucency.md)",
 )
 @pytest.mark.parametrize("stem", ("horse", "duck"))
 def test_translucency_measured_model_beats_the_dipole_on_heterogeneous_objects(stem, tmp_root):
