@@ -24,6 +24,8 @@ from .profiles import filter_profile
 from .reconstruction import MeasurementPlane
 
 BATCH = 1 << 19
+#: the engines of the pass: Dr.Jit kernels (:mod:`photon_pass_drjit`) or the numpy reference
+ENGINES = ("drjit", "numpy")
 
 
 def _axis_weights(basis: FilterBasis1D, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -173,7 +175,8 @@ def photon_pass(
     variant: str | None = None,
     photons: int | None = None,
     max_depth: int = MAX_DEPTH,
-    batch: int = BATCH,
+    batch: int | None = None,
+    engine: str | None = None,
 ) -> dict:
     """Simulate the measurements of every filter position by one photon tracing pass (§6.2).
 
@@ -205,8 +208,13 @@ def photon_pass(
         Photons to emit; default ``rig["simulation"]["photons"]``.
     max_depth : int
         Bounces inside the luminaire (a photon still inside after that is dropped: ``lost_w``).
-    batch : int
-        Photons per wavefront.
+    batch : int, optional
+        Photons per wavefront (default :data:`BATCH`, for Dr.Jit
+        :data:`photon_pass_drjit.BATCH`).
+    engine : {"drjit", "numpy"}, optional
+        Default ``rig["simulation"]["engine"]`` (``"drjit"`` when absent). ``"drjit"`` runs
+        emission, transport and splat as Dr.Jit kernels (:mod:`photon_pass_drjit`); it needs a
+        JIT Mitsuba variant (llvm/cuda) and falls back to the numpy reference otherwise.
 
     Returns
     -------
@@ -215,7 +223,8 @@ def photon_pass(
         ``positive``/``negative`` through the films ``F^±/scale`` with ``scale``
         (:func:`bases.film_scale`); ``sigma`` (nu, nv, ns, nt) the standard error of the
         channel mean of ``raw``; ``noise_rel``; ``photons``, ``wall_s``, ``photons_per_s``,
-        ``crossed``, ``lost_w``, ``emitted_w`` (the table in ``docs/light-source.md``).
+        ``crossed``, ``lost_w``, ``emitted_w`` (the table in ``docs/light-source.md``);
+        ``engine``, the engine that ran.
     """
     mi, _ = mitsuba(variant)
     t_start = time.perf_counter()
@@ -223,9 +232,32 @@ def photon_pass(
     n_total = int(photons if photons is not None else rig["simulation"]["photons"])
     tracer = Photons(mi, desc, rig_offset(rig), max_depth)
     splat = _Splat(grid, plane, tracer.one_colour, sensor_follows_filter(rig))
+    engine = engine or rig["simulation"].get("engine", "drjit")
+    if engine not in ENGINES:
+        raise ValueError(f"photon pass engine {engine!r}: expected one of {ENGINES}")
     crossed = np.zeros(3)
     lost = 0.0
     done = 0
+    jit = None
+    if engine == "drjit":
+        from . import photon_pass_drjit
+
+        if photon_pass_drjit.available(mi):
+            jit = photon_pass_drjit.DrJitPass(mi, tracer, splat, n_total)
+            batch = batch or photon_pass_drjit.BATCH
+        else:  # a scalar variant: the numpy reference
+            engine = "numpy"
+    batch = batch or BATCH
+    while jit is not None and done < n_total:
+        check_cancel(cancelled, "light-source simulation")
+        n = min(batch, n_total - done)
+        crossed_b, lost_b = jit.run_batch(rng, n)
+        crossed += crossed_b
+        lost += lost_b
+        done += n
+        report(progress, done / n_total, f"photon pass: {done:,} of {n_total:,} photons")
+    if jit is not None:
+        jit.finish()
     while done < n_total:
         check_cancel(cancelled, "light-source simulation")
         n = min(batch, n_total - done)
@@ -245,6 +277,7 @@ def photon_pass(
         crossed=float(crossed.mean() / max(tracer.total_power.mean(), 1e-300)),
         lost_w=lost,
         emitted_w=tracer.total_power,
+        engine=engine,
     )
     return out
 

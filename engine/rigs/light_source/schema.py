@@ -199,6 +199,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
             label="Photons",
             doc="Photons of the photon pass that fills every filter position.",
         ),
+        "engine": Field(
+            "str",
+            "drjit",
+            choices=("drjit", "numpy"),
+            label="Photon engine",
+            doc="drjit: emission, transport and splat of the photon pass as Dr.Jit kernels "
+            "(needs an llvm/cuda Mitsuba variant; otherwise numpy runs); numpy: the "
+            "reference implementation (same expected frames, other random numbers).",
+        ),
         "reference_spp": Field(
             "int",
             0,

@@ -238,6 +238,7 @@ def simulate_frame(rig: dict, frame: dict, capture, progress, variant: str | Non
         # the photon pass's per-pixel noise (relative standard error where light falls)
         "photon_noise_rel": result.get("noise_rel"),
         "photons_per_s": result.get("photons_per_s"),
+        "photon_engine": result.get("engine"),
         # the luminaire's power towards +z and the part reaching M through the board (W, the
         # channel mean; issue 8 §1), and its diameter as a lab would measure it with a ruler
         "forward_power_w": result.get("forward_power_w"),

@@ -1,0 +1,375 @@
+"""The photon pass of :mod:`photon_pass` on Dr.Jit: emission, transport and splat in kernels.
+
+Same physics, same board, same filters and sensors as the numpy pass (:mod:`photon_transport`,
+:class:`photon_pass._Splat`), which stays the reference: photons are emitted, bounced and
+splatted in Dr.Jit arrays end to end — the bounces in one symbolic ``dr.while_loop`` with
+Mitsuba's ray cast inside it, PCG32 random numbers per photon, float32 arithmetic — and every
+filter position's weight is computed in the kernel and scatter-added (``dr.scatter_reduce``)
+into one flat (film part × view × pixel) buffer per channel. Only the per-batch sums (escaping
+power, power lost at ``max_depth``) come back to numpy between batches, where the caller
+checks for cancellation and reports progress.
+
+Deterministic for a seed: each batch's PCG32 streams come from the caller's numpy generator,
+and every splatted value is rounded to a multiple of a power of two ``q`` before the float64
+scatter-add, so the sums are exact and do not depend on the order in which the threads add
+them (``q`` is 2⁻⁵² of a bound on any pixel's total: far below float32's own rounding).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .luminaire_geometry import MAT_CODES
+from .photon_transport import Photons
+from .profiles import PiecewiseQuadratic, filter_profile
+
+#: photons per kernel launch (about 200 bytes of loop state each)
+BATCH = 1 << 20
+#: head room of the exact-sum bound over the emitted power (Russian roulette can raise a
+#: photon's weight above its emitted share; a pixel's realised sum can exceed its mean)
+_HEADROOM = 16.0
+
+
+def available(mi) -> bool:
+    """Whether the Mitsuba variant is a JIT one (llvm or cuda) that this pass can run on."""
+    v = mi.variant() or ""
+    return v.startswith(("llvm_", "cuda_"))
+
+
+def _pow2_quantum(bound: float) -> float:
+    """The power of two ``q`` with ``bound/q`` between 2⁵¹ and 2⁵² (exact float64 sums)."""
+    return math.ldexp(1.0, math.frexp(max(bound, 1e-300))[1] - 52)
+
+
+class _Profile:
+    """A :class:`profiles.PiecewiseQuadratic` evaluated in Dr.Jit (the same coefficients)."""
+
+    def __init__(self, mi, prof: PiecewiseQuadratic) -> None:
+        self.left, self.step, self.n = prof.left, prof.step, prof.n
+        c = prof.coeffs
+        self.c = [mi.Float(np.ascontiguousarray(c[:, k], np.float32)) for k in range(3)]
+        xs = np.linspace(prof.left, prof.right, 8001)
+        self.abs_max = float(np.max(np.abs(prof(xs))))
+
+    def __call__(self, dr, mi, x):
+        k = dr.floor((x - self.left) / self.step)
+        inside = (k >= 0) & (k < self.n)
+        ki = mi.UInt32(dr.clip(k, 0, self.n - 1))
+        tau = x - (self.left + mi.Float(ki) * self.step)
+        c0, c1, c2 = (dr.gather(mi.Float, c, ki, inside) for c in self.c)
+        return dr.select(inside, c0 + tau * (c1 + tau * c2), 0.0)
+
+
+class DrJitPass:
+    """Emission, transport and splat of photon batches in Dr.Jit for one photon pass."""
+
+    def __init__(self, mi, tracer: Photons, splat, n_total: int) -> None:
+        import drjit as dr
+
+        from ...sim.meshes import triangle_mesh
+
+        self.mi, self.dr, self.tracer, self.splat = mi, dr, tracer, splat
+        self.n_total = int(n_total)
+        g = tracer.geom
+        f32 = lambda a: mi.Float(np.ascontiguousarray(np.ravel(a), np.float32))  # noqa: E731
+        self.scene = None
+        if len(g.faces):
+            mesh = triangle_mesh(mi, "luminaire", g.vertices, g.faces)
+            self.scene = mi.load_dict({"type": "scene", "luminaire": mesh})
+        nf = max(len(g.faces), 1)
+        pad = lambda a, w: a if len(a) else np.zeros((nf, w) if w else nf)  # noqa: E731
+        self.normals = f32(pad(g.normals, 3))
+        self.mat = mi.UInt32(np.ascontiguousarray(pad(g.mat, None), np.uint32))
+        self.refl = f32(pad(g.refl, 3))
+        self.alpha = f32(pad(g.alpha, None))
+        self.ior = f32(pad(g.ior, None))
+        # sources: the emitting triangles, then the point lights (as Photons.emit)
+        self.n_tri = len(tracer.emit_faces)
+        self.n_src = len(tracer.src_prob)
+        self.src_w = f32(tracer.src_power / (tracer.src_prob * self.n_total)[:, None])
+        self.src_dist = mi.DiscreteDistribution(f32(tracer.src_power.mean(axis=1)))
+        ef = g.faces[tracer.emit_faces] if self.n_tri else np.zeros((1, 3), np.int64)
+        tri = g.vertices[ef] if self.n_tri else np.zeros((1, 3, 3))
+        self.tri_a = f32(tri[:, 0])
+        self.tri_e1 = f32(tri[:, 1] - tri[:, 0])
+        self.tri_e2 = f32(tri[:, 2] - tri[:, 0])
+        self.tri_n = f32(g.normals[tracer.emit_faces] if self.n_tri else np.zeros((1, 3)))
+        pts = g.points
+        self.has_points = bool(pts)
+        if pts:
+            cone = np.radians([q["cone_deg"] for q in pts])
+            i_pts = np.array([q["intensity"] for q in pts], float)
+            prob = tracer.src_prob[self.n_tri :]
+            self.pt_pos = f32([q["position"] for q in pts])
+            self.pt_axis = f32([q["direction"] for q in pts])
+            self.pt_cone = f32(cone)
+            self.pt_blend = f32(np.radians([q["blend_deg"] for q in pts]))
+            self.pt_cos_c = f32(np.cos(cone))
+            # I·Ω_c/(p·N): the profile multiplies it per photon (Photons._emit_points)
+            om_c = 2 * math.pi * (1 - np.cos(cone))
+            self.pt_w = f32(i_pts * (om_c / np.maximum(prob, 1e-300) / self.n_total)[:, None])
+        # splat: per channel one buffer, or one (the channel mean) when every photon has the
+        # same colour, scaled by that colour at the end
+        self.channels = 1 if tracer.one_colour else 3
+        mean = tracer.src_power.mean(axis=1)
+        k = int(np.argmax(mean))
+        self.chroma = tracer.src_power[k] / mean[k]
+        # one buffer, pixel-major: (pixel, view, slot), the slots being (film part, channel)
+        # and last the squared channel means (sigma): a photon's 9-16 filter positions then
+        # fall into a few cache lines instead of as many scattered ones
+        self.slots = splat.parts * self.channels + 1
+        self.size = splat.npix * splat.nviews * self.slots
+        if self.size >= 2**32:
+            raise ValueError("photon pass too large for 32-bit splat indices")
+        self.buf = dr.zeros(mi.Float64, self.size)
+        pu = filter_profile(splat.grid.u.kind, splat.grid.u.dual)
+        pv = filter_profile(splat.grid.v.kind, splat.grid.v.dual)
+        self.prof_u, self.prof_v = _Profile(mi, pu), _Profile(mi, pv)
+        fmax = self.prof_u.abs_max * self.prof_v.abs_max
+        c_max = _HEADROOM * tracer.total_power.max() / self.n_total * fmax
+        self.q = _pow2_quantum(_HEADROOM * float(tracer.total_power.max()) * fmax)
+        self.q2 = _pow2_quantum(self.n_total * c_max * c_max)
+
+    # ------------------------------------------------------------------------------------------
+    def run_batch(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, float]:
+        """Emit, trace and splat ``n`` photons; returns the escaping power (3,) and lost W."""
+        dr, mi = self.dr, self.mi
+        s1, s2 = (int(x) for x in rng.integers(0, 2**63, size=2))
+        seed_state = dr.opaque(mi.UInt64, s1)
+        seed_seq = dr.opaque(mi.UInt64, s2)
+        idx = dr.arange(mi.UInt64, n)
+        pcg = mi.PCG32(size=n, initstate=seed_state + idx, initseq=seed_seq + idx)
+        o, d, w = self._emit(pcg, n)
+        eo, ed, ew, esc, lost = self._trace(pcg, o, d, w)
+        self._splat(eo, ed, ew, esc)
+        wsum = [dr.sum(dr.select(esc, mi.Float64(c), 0.0)) for c in (ew.x, ew.y, ew.z)]
+        lost_sum = dr.sum(mi.Float64(lost))
+        dr.eval(self.buf, *wsum, lost_sum)
+        dr.sync_thread()
+        crossed = np.array([float(np.asarray(c)[0]) for c in wsum])
+        return crossed, float(np.asarray(lost_sum)[0])
+
+    def _emit(self, pcg, n: int):
+        dr, mi = self.dr, self.mi
+        src = self.src_dist.sample(pcg.next_float32())
+        r1, r2, r3, r4 = (pcg.next_float32() for _ in range(4))
+        w = self._gather3(self.src_w, src)
+        if self.n_tri:
+            ti = dr.minimum(src, self.n_tri - 1)
+            su = dr.sqrt(r1)
+            a = self._gather3(self.tri_a, ti)
+            e1 = self._gather3(self.tri_e1, ti)
+            e2 = self._gather3(self.tri_e2, ti)
+            nrm = self._gather3(self.tri_n, ti)
+            o = mi.Point3f(a + e1 * (su * (1 - r2)) + e2 * (su * r2) + nrm * self.tracer.eps)
+            d = mi.Frame3f(nrm).to_world(mi.warp.square_to_cosine_hemisphere(mi.Point2f(r3, r4)))
+        else:
+            o, d = dr.zeros(mi.Point3f, n), dr.zeros(mi.Vector3f, n)
+        if self.has_points:
+            pt = src >= self.n_tri
+            pi = dr.select(pt, src - self.n_tri, 0)
+            cos_c = dr.gather(mi.Float, self.pt_cos_c, pi, pt)
+            cone = dr.gather(mi.Float, self.pt_cone, pi, pt)
+            blend = dr.gather(mi.Float, self.pt_blend, pi, pt)
+            ct = 1 - r1 * (1 - cos_c)
+            st = dr.safe_sqrt(1 - ct * ct)
+            ph = 2 * math.pi * r2
+            axis = self._gather3(self.pt_axis, pi, pt)
+            dp = mi.Frame3f(axis).to_world(mi.Vector3f(st * dr.cos(ph), st * dr.sin(ph), ct))
+            theta = dr.acos(dr.clip(ct, -1, 1))
+            prof = dr.select(theta <= cone - blend, 1.0, (cone - theta) / dr.maximum(blend, 1e-12))
+            o = dr.select(pt, mi.Point3f(self._gather3(self.pt_pos, pi, pt)), o)
+            d = dr.select(pt, dp, d)
+            w = dr.select(pt, self._gather3(self.pt_w, pi, pt) * prof, w)
+        return o, d, w
+
+    def _gather3(self, buf, i, active=True):
+        dr, mi = self.dr, self.mi
+        return mi.Vector3f(
+            dr.gather(mi.Float, buf, 3 * i, active),
+            dr.gather(mi.Float, buf, 3 * i + 1, active),
+            dr.gather(mi.Float, buf, 3 * i + 2, active),
+        )
+
+    def _trace(self, pcg, o, d, w):
+        """Bounce to escape (as :meth:`Photons.trace`): escaping ``(o, d, w)``, mask, lost W."""
+        dr, mi = self.dr, self.mi
+        n = dr.width(o)
+        if self.scene is None:  # nothing to hit: every photon escapes or leaves backwards
+            esc = d.z > 0
+            return o, d, w, esc, dr.zeros(mi.Float, n)
+        max_depth = self.tracer.max_depth
+        eps = self.tracer.eps
+        w_ref = dr.max(w)
+        eo, ed, ew = dr.zeros(mi.Point3f, n), dr.zeros(mi.Vector3f, n), dr.zeros(mi.Vector3f, n)
+        esc = dr.full(mi.Bool, False, n)
+        lost = dr.zeros(mi.Float, n)
+        depth = dr.zeros(mi.UInt32, n)
+        alive = dr.full(mi.Bool, True, n)
+        scene = self.scene
+
+        def cond(pcg, o, d, w, depth, alive, eo, ed, ew, esc, lost):
+            return alive
+
+        def body(pcg, o, d, w, depth, alive, eo, ed, ew, esc, lost):
+            pi = scene.ray_intersect_preliminary(mi.Ray3f(o, d), coherent=False, active=alive)
+            hit = alive & dr.isfinite(pi.t)
+            out = alive & ~hit & (d.z > 0)
+            eo = dr.select(out, o, eo)
+            ed = dr.select(out, d, ed)
+            ew = dr.select(out, w, ew)
+            esc |= out
+            at_max = hit & (depth >= max_depth)
+            lost += dr.select(at_max, dr.mean(w), 0.0)
+            b = hit & (depth < max_depth)
+            prim = dr.select(b, pi.prim_index, 0)
+            p = o + d * dr.select(b, pi.t, 0.0)
+            nrm = self._gather3(self.normals, prim, b)
+            mat = dr.gather(mi.UInt32, self.mat, prim, b)
+            refl = self._gather3(self.refl, prim, b)
+            al = dr.gather(mi.Float, self.alpha, prim, b)
+            ior = dr.gather(mi.Float, self.ior, prim, b)
+            r0, r1, r2 = pcg.next_float32(), pcg.next_float32(), pcg.next_float32()
+            cos = dr.dot(d, nrm)
+            nf = dr.select(cos < 0, nrm, -nrm)  # the normal on the incoming side
+            cos1 = dr.abs(cos)
+            frame = mi.Frame3f(nf)
+            d_mirror = d + nf * (2 * cos1)
+            # GGX rough conductor: D(m) cos θm sampled, weight R·G·|i·m|/(|i·n| cos θm)
+            tan2 = al * al * r0 / dr.maximum(1 - r0, 1e-12)
+            cm = dr.rsqrt(1 + tan2)
+            sm = dr.safe_sqrt(1 - cm * cm)
+            ph = 2 * math.pi * r1
+            m = frame.to_world(mi.Vector3f(sm * dr.cos(ph), sm * dr.sin(ph), cm))
+            wim = -dr.dot(d, m)
+            wo = m * (2 * wim) + d
+            won = dr.dot(wo, nf)
+            ok = (won > 0) & (wim > 0)
+            fac = _smith_g1(dr, cos1, al) * _smith_g1(dr, won, al) * dr.abs(wim) / (cos1 * cm)
+            # dielectric: reflect with probability F (exact unpolarised Fresnel), else refract
+            eta = dr.select(cos < 0, 1.0 / ior, ior)
+            sin2t = eta * eta * dr.maximum(0.0, 1 - cos1 * cos1)
+            cos_t = dr.safe_sqrt(1 - sin2t)
+            rs = (eta * cos1 - cos_t) / (eta * cos1 + cos_t)
+            rp = (cos1 - eta * cos_t) / (cos1 + eta * cos_t)
+            fr = dr.select(sin2t >= 1, 1.0, 0.5 * (rs * rs + rp * rp))
+            d_refl = r0 < fr
+            d_diel = dr.select(d_refl, d_mirror, d * eta + nf * (eta * cos1 - cos_t))
+            d_diff = frame.to_world(mi.warp.square_to_cosine_hemisphere(mi.Point2f(r0, r1)))
+            is_m = mat == MAT_CODES["mirror"]
+            is_r = mat == MAT_CODES["rough_conductor"]
+            is_d = mat == MAT_CODES["dielectric"]
+            is_f = mat == MAT_CODES["diffuse"]
+            nd = dr.select(is_m, d_mirror, dr.select(is_r, wo, dr.select(is_d, d_diel, d_diff)))
+            mul = dr.select(is_d, mi.Vector3f(1.0), refl * dr.select(is_r, fac, 1.0))
+            w = dr.select(b, w * mul, w)
+            live = b & (is_m | is_d | is_f | (is_r & ok))
+            # Russian roulette from bounce 3 on the throughput relative to the emitted power
+            rr = depth >= 3
+            q = dr.clip(dr.max(w) / dr.maximum(w_ref, 1e-30), 0.0, 1.0)
+            w = dr.select(b & rr, w / dr.maximum(q, 1e-30), w)
+            live &= ~rr | (r2 < q)
+            side = dr.select(is_d & ~d_refl, -1.0, 1.0)
+            o = dr.select(live, mi.Point3f(p + nf * (eps * side)), o)
+            d = dr.select(live, dr.normalize(nd), d)
+            depth += 1
+            return pcg, o, d, w, depth, live, eo, ed, ew, esc, lost
+
+        state = (pcg, o, d, w, depth, alive, eo, ed, ew, esc, lost)
+        state = dr.while_loop(state, cond, body)
+        _, _, _, _, _, _, eo, ed, ew, esc, lost = state
+        return eo, ed, ew, esc, lost
+
+    def _splat(self, o, d, w, esc) -> None:
+        """Scatter-add the filtered power of escaping photons (as :class:`_Splat.add`)."""
+        dr, mi, sp = self.dr, self.mi, self.splat
+        grid, plane = sp.grid, sp.plane
+        nt = plane.shape[1]
+        ns = plane.shape[0]
+        nv = grid.shape[1]
+        dz = dr.select(esc, d.z, 1.0)
+        tz = -o.z / dz
+        u = o.x + tz * d.x
+        v = o.y + tz * d.y
+        s = u + d.x / dz * plane.distance
+        t = v + d.y / dz * plane.distance
+        inside = esc & (u > sp.u_lo) & (u < sp.u_hi) & (v > sp.v_lo) & (v < sp.v_hi)
+        s0, _, t0, _ = plane.extent
+        ds, dt = plane.pixel_size
+        if not sp.follows:  # one M for every view
+            pi_, ok_s = _pixel(dr, mi, s, s0, ds, ns)
+            pj_, ok_t = _pixel(dr, mi, t, t0, dt, nt)
+            inside &= ok_s & ok_t
+            pix = pi_ * nt + pj_
+        wm = dr.mean(w)
+        q, q2 = self.q, self.q2
+        axes = []
+        for basis, x, prof in ((grid.u, u, self.prof_u), (grid.v, v, self.prof_v)):
+            loc = (x - float(basis.centres[0])) / float(basis.spacing)
+            first = dr.floor(loc) - 1 if basis.kind == "bellq" else dr.floor(loc + 0.5) - 1
+            k = 4 if basis.kind == "bellq" else 3
+            ax = []
+            for a in range(k):
+                i = first + a
+                ok = (i >= 0) & (i < basis.count)
+                val = dr.select(ok, prof(dr, mi, loc - i), 0.0)
+                ax.append((mi.UInt32(dr.clip(i, 0, basis.count - 1)), val))
+            axes.append(ax)
+        cu0, hu = float(grid.u.centres[0]), float(grid.u.spacing)
+        cv0, hv = float(grid.v.centres[0]), float(grid.v.spacing)
+        for iu, fu in axes[0]:
+            if sp.follows:  # view mn's own sensor, centred behind its filter (§6.5.1)
+                pi_, ok_s = _pixel(dr, mi, s - (cu0 + mi.Float(iu) * hu), s0, ds, ns)
+                fu = dr.select(ok_s, fu, 0.0)
+            for iv, fv in axes[1]:
+                f = fu * fv
+                act = inside & (f != 0)
+                if sp.follows:
+                    pj_, ok_t = _pixel(dr, mi, t - (cv0 + mi.Float(iv) * hv), t0, dt, nt)
+                    act &= ok_t
+                    pix = pi_ * nt + pj_
+                flat = ((pix * sp.nviews) + iu * nv + iv) * self.slots
+                c2 = mi.Float64(wm * f)
+                last = flat + (self.slots - 1)
+                dr.scatter_reduce(dr.ReduceOp.Add, self.buf, dr.round(c2 * c2 / q2) * q2, last, act)
+                if sp.parts == 2:  # the negative lobes go to the second film (§6.4.1)
+                    flat = flat + dr.select(f < 0, mi.UInt32(self.channels), mi.UInt32(0))
+                fa = dr.abs(f)
+                if self.channels == 1:
+                    vals = (wm * fa,)
+                else:
+                    vals = (w.x * fa, w.y * fa, w.z * fa)
+                for c, val in enumerate(vals):
+                    val64 = dr.round(mi.Float64(val) / q) * q
+                    dr.scatter_reduce(dr.ReduceOp.Add, self.buf, val64, flat + c, act)
+
+    def finish(self) -> None:
+        """Move the sums into the numpy splat's layout (``acc`` (3, size), ``acc2``)."""
+        self.dr.sync_thread()
+        sp = self.splat
+        buf = np.asarray(self.buf, np.float64).reshape(sp.npix * sp.nviews, self.slots)
+        buf = np.ascontiguousarray(buf.T).reshape(self.slots, sp.npix, sp.nviews)
+        buf = np.ascontiguousarray(buf.transpose(0, 2, 1)).reshape(self.slots, -1)  # view-major
+        acc = np.empty((3, sp.size))
+        n2 = sp.nviews * sp.npix
+        for part in range(sp.parts):
+            for c in range(3):
+                slot = part * self.channels + (0 if self.channels == 1 else c)
+                scale = self.chroma[c] if self.channels == 1 else 1.0
+                np.multiply(buf[slot], scale, out=acc[c, part * n2 : (part + 1) * n2])
+        sp.acc = acc
+        sp.acc2 = buf[-1]
+
+
+def _pixel(dr, mi, x, lo: float, pitch: float, count: int):
+    """Pixel index along one axis (clipped) and the in-range mask (as ``_sensor_pixel``)."""
+    f = dr.floor((x - lo) / pitch)
+    ok = (f >= 0) & (f < count)
+    return mi.UInt32(dr.clip(f, 0, count - 1)), ok
+
+
+def _smith_g1(dr, cos_v, alpha):
+    c2 = dr.clip(cos_v * cos_v, 1e-12, 1.0)
+    return 2.0 / (1.0 + dr.sqrt(1.0 + alpha * alpha * (1 - c2) / c2))
