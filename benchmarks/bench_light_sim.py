@@ -1,11 +1,14 @@
 """Costs of the light-source rig simulation (engine/rigs/light_source/photon_pass.py, reference_renders.py).
 
 Prints photons/s and the noise reached by ``photon_pass`` per preset at the rig's defaults
-(setup B, 5 × 5 views of a 30 mm bellq filter, M 1200 mm at 300², luminaire at 50 mm), the
+(setup B, 5 × 5 views of a 30 mm bellq filter, M 1200 mm at 300², luminaire at 50 mm) for
+both engines in the same process (Dr.Jit and the numpy reference, with the ratio; wall clock
+and the process's CPU seconds, which a machine shared with other jobs distorts less), the
 seconds per reference position render (ptracer) and per ground-truth plane (with its noise vs
 spp), each with the ratio to a fixed small Mitsuba render timed in the same process.
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_light_sim.py [--photons N] [--presets a,b]
+        [--engines drjit,numpy] [--skip-renders]
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--photons", type=int, default=1_000_000)
     ap.add_argument("--presets", default=",".join(LUMINAIRE_PRESETS))
+    ap.add_argument("--engines", default="drjit,numpy")
+    ap.add_argument("--skip-renders", action="store_true", help="only the photon pass")
     args = ap.parse_args()
     base = _baseline()
     print(f"baseline (ptracer disk → 64² plane, 64 spp): {base:.3f} s")
@@ -55,23 +60,44 @@ def main() -> None:
     default_n = int(rig["simulation"]["photons"])
     grid = bases.make_grid("bellq", 30.0, (5, 5))
     plane = MeasurementPlane.centred(750.0, (1200.0, 1200.0), (300, 300))
+    engines = args.engines.split(",")
     print(
         f"\nphoton_pass, {args.photons:,} photons, 5×5 views, 300² (noise at the rig default "
-        f"{default_n:,} photons extrapolated as 1/√N)"
+        f"{default_n:,} photons extrapolated as 1/√N; the first pass of each engine, not "
+        "timed, compiles its kernels)"
     )
     print(
-        f"{'preset':16s} {'s':>7s} {'Mph/s':>7s} {'×base':>7s} {'crossed':>8s} "
-        f"{'noise':>7s} {'@default':>9s}"
+        f"{'preset':16s} {'engine':6s} {'s':>7s} {'cpu s':>7s} {'Mph/s':>7s} {'×base':>7s} "
+        f"{'crossed':>8s} {'noise':>7s} {'@default':>9s} {'speed-up':>9s} {'cpu':>6s}"
     )
+    warm = {e: False for e in engines}
     for name in args.presets.split(","):
         lum = luminaires.preset_luminaire(name)
-        r = photon_pass(rig, lum, grid, plane, np.random.default_rng(1), photons=args.photons)
-        at_default = r["noise_rel"] * math.sqrt(args.photons / default_n)
-        print(
-            f"{name:16s} {r['wall_s']:7.2f} {r['photons_per_s'] / 1e6:7.3f} "
-            f"{r['wall_s'] / base:7.1f} {r['crossed']:8.3f} {r['noise_rel']:7.3f} "
-            f"{at_default:9.3f}"
-        )
+        times = {}
+        for eng in engines:
+            if not warm[eng]:
+                photon_pass(
+                    rig, lum, grid, plane, np.random.default_rng(0), photons=1 << 16, engine=eng
+                )
+                warm[eng] = True
+            c0 = time.process_time()
+            r = photon_pass(
+                rig, lum, grid, plane, np.random.default_rng(1), photons=args.photons, engine=eng
+            )
+            cpu = time.process_time() - c0
+            times[eng] = (r["wall_s"], cpu)
+            at_default = r["noise_rel"] * math.sqrt(args.photons / default_n)
+            ratio = ""
+            if eng != engines[0] and engines[0] in times:
+                w0, c0_ = times[engines[0]]
+                ratio = f"{r['wall_s'] / w0:9.2f} {cpu / c0_:6.2f}"
+            print(
+                f"{name:16s} {r['engine']:6s} {r['wall_s']:7.2f} {cpu:7.2f} "
+                f"{r['photons_per_s'] / 1e6:7.3f} {r['wall_s'] / base:7.1f} {r['crossed']:8.3f} "
+                f"{r['noise_rel']:7.3f} {at_default:9.3f} {ratio}"
+            )
+    if args.skip_renders:
+        return
     small = _rig()
     small["filter"]["resolution"] = 64
     small["camera"].update(width_px=128, height_px=128, height_mm=600.0, tilt_deg=30.0)

@@ -143,8 +143,11 @@ class DrJitPass:
         pcg = mi.PCG32(size=n, initstate=seed_state + idx, initseq=seed_seq + idx)
         o, d, w = self._emit(pcg, n)
         eo, ed, ew, esc, lost = self._trace(pcg, o, d, w)
+        # the escaping photons once in memory: the splat and the sums read them (a reduction
+        # of an unevaluated loop output would run the whole loop again)
+        dr.eval(eo, ed, ew, esc, lost)
         self._splat(eo, ed, ew, esc)
-        wsum = [dr.sum(dr.select(esc, mi.Float64(c), 0.0)) for c in (ew.x, ew.y, ew.z)]
+        wsum = [dr.sum(mi.Float64(dr.select(esc, c, 0.0))) for c in (ew.x, ew.y, ew.z)]
         lost_sum = dr.sum(mi.Float64(lost))
         dr.eval(self.buf, *wsum, lost_sum)
         dr.sync_thread()
@@ -349,18 +352,16 @@ class DrJitPass:
         """Move the sums into the numpy splat's layout (``acc`` (3, size), ``acc2``)."""
         self.dr.sync_thread()
         sp = self.splat
-        buf = np.asarray(self.buf, np.float64).reshape(sp.npix * sp.nviews, self.slots)
-        buf = np.ascontiguousarray(buf.T).reshape(self.slots, sp.npix, sp.nviews)
-        buf = np.ascontiguousarray(buf.transpose(0, 2, 1)).reshape(self.slots, -1)  # view-major
-        acc = np.empty((3, sp.size))
-        n2 = sp.nviews * sp.npix
+        buf = np.asarray(self.buf, np.float64).reshape(sp.npix, sp.nviews, self.slots)
+        acc = np.empty((3, sp.parts, sp.nviews, sp.npix))
         for part in range(sp.parts):
             for c in range(3):
                 slot = part * self.channels + (0 if self.channels == 1 else c)
                 scale = self.chroma[c] if self.channels == 1 else 1.0
-                np.multiply(buf[slot], scale, out=acc[c, part * n2 : (part + 1) * n2])
+                np.multiply(buf[:, :, slot].T, scale, out=acc[c, part])
+        acc = acc.reshape(3, sp.size)
         sp.acc = acc
-        sp.acc2 = buf[-1]
+        sp.acc2 = np.ascontiguousarray(buf[:, :, -1].T).reshape(-1)
 
 
 def _pixel(dr, mi, x, lo: float, pitch: float, count: int):
