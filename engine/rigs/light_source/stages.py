@@ -24,6 +24,10 @@ SIMULATED_TRUTH = "simulated_truth"
 #: photons of the independent power-budget trace made beside the photon pass (±0.1 % on the
 #: captured fraction)
 BUDGET_PHOTONS = 500_000
+#: ``--size demo`` caps (issue 11: 2 M / 4 M with the numpy photon pass; the Dr.Jit pass
+#: affords more photons in the same time — docs/light-source.md "Costs and noise")
+DEMO_PHOTONS = 8_000_000
+DEMO_TRUTH_PHOTONS = 16_000_000
 
 
 # ---------------------------------------------------------------------------------------------
@@ -325,19 +329,19 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
 
 
 def resize(rig: dict, size: str) -> dict:
-    """``full``: as stored. ``demo``: at most 2 M photons, 4 M ground-truth photons and a
-    512² camera (about a minute per scene on 2 cores; halved for issue 9 so that the whole demo,
-    with the gonio-BRDF rig, stays within about 20 minutes). ``test``: M at 64², 1 M photons, 48²
+    """``full``: as stored. ``demo``: at most :data:`DEMO_PHOTONS` photons (8 M),
+    :data:`DEMO_TRUTH_PHOTONS` ground-truth photons (16 M) and a 512² camera (issue 11: with
+    the Dr.Jit photon pass; 2 M / 4 M before, halved for issue 9). ``test``: M at 64², 1 M photons, 48²
     validation planes with 2 M ground-truth photons, a 256² camera. See README "Scene sizes"."""
     out = copy.deepcopy(rig)
     if size == "full":
         return out
     small = size == "test"
     out["simulation"]["photons"] = min(
-        out["simulation"]["photons"], 1_000_000 if small else 2_000_000
+        out["simulation"]["photons"], 1_000_000 if small else DEMO_PHOTONS
     )
     out["validation"]["truth_photons"] = min(
-        out["validation"]["truth_photons"], 2_000_000 if small else 4_000_000
+        out["validation"]["truth_photons"], 2_000_000 if small else DEMO_TRUTH_PHOTONS
     )
     cam = 256 if small else 512
     out["camera"]["width_px"] = min(out["camera"]["width_px"], cam)
