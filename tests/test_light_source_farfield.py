@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from engine.errors import BadInput
 from engine.rigs.light_source import bases as B
 from engine.rigs.light_source import farfield as FF
 from engine.rigs.light_source import profiles as P
@@ -112,8 +113,8 @@ def test_read_axially_symmetric_1995_style_file(tmp_path):
     assert d(45.0, 123.0) == pytest.approx(1.5 * 60.0)  # symmetric in C, linear in γ
     assert d(120.0, 0.0) == 0.0
     bad = tmp_path / "tilt.ies"
-    bad.write_text("IESNA:LM-63-2002\nTILT=INCLUDE\n")
-    with pytest.raises(ValueError):
+    bad.write_text("IESNA:LM-63-2002\nTILT=INCLUDE\n")  # the tilt block is missing
+    with pytest.raises(BadInput, match="line 3: the file ends before lamp-to-luminaire"):
         FF.read_ies(bad)
 
 

@@ -1,4 +1,4 @@
-"""Far-field (goniometric) reduction of the light field and IES LM-63-2002 files (§2.3.5, §6.1).
+"""Far-field (goniometric) reduction of the light field and its IES file (§2.3.5, §6.1).
 
 Intensity
 ---------
@@ -28,12 +28,18 @@ The far-field irradiance (:func:`far_field_irradiance`) treats the luminaire as 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 from ...units import MM2_TO_M2
+from .ies import (  # noqa: F401  (the IES reader moved to ies.py; these names stay importable)
+    IESData,
+    direction_to_ies_angles,
+    ies_angles_to_direction,
+    read_ies,
+    write_ies,
+)
 from .reconstruction import LightField, _contract, axis_kernel
 
 # ---------------------------------------------------------------------------------------------
@@ -149,23 +155,6 @@ def far_field(lf: LightField, oversample: float = 2.0, interp: str = "bilinear")
     return FarField(tx, ty, intensity_tangent_grid(lf, tx, ty, interp))
 
 
-def direction_to_ies_angles(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Directions (N, 3) of the light-field frame → IES type C angles (γ, C) in degrees."""
-    w = np.atleast_2d(np.asarray(directions, dtype=np.float64))
-    w = w / np.linalg.norm(w, axis=1, keepdims=True)
-    gamma = np.degrees(np.arccos(np.clip(w[:, 2], -1.0, 1.0)))
-    c = np.degrees(np.arctan2(-w[:, 1], w[:, 0])) % 360.0
-    return gamma, c
-
-
-def ies_angles_to_direction(gamma: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """IES type C angles (degrees) → unit directions of the light-field frame, shape (…, 3)."""
-    g = np.radians(np.asarray(gamma, dtype=np.float64))
-    cc = np.radians(np.asarray(c, dtype=np.float64))
-    g, cc = np.broadcast_arrays(g, cc)
-    return np.stack([np.sin(g) * np.cos(cc), -np.sin(g) * np.sin(cc), np.cos(g)], axis=-1)
-
-
 def intensity(
     lf: LightField,
     gamma: np.ndarray,
@@ -179,74 +168,6 @@ def intensity(
     shape = dirs.shape[:-1]
     val = ff(dirs.reshape(-1, 3))
     return val.reshape(*shape, *val.shape[1:])
-
-
-# ---------------------------------------------------------------------------------------------
-# IES LM-63-2002
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass
-class IESData:
-    """Photometric data of an IES LM-63-2002 file (type C, TILT=NONE).
-
-    ``candela[h, v]`` is the value at ``horizontal_angles[h]``, ``vertical_angles[v]``, before
-    the ``multiplier``.
-    """
-
-    vertical_angles: np.ndarray
-    horizontal_angles: np.ndarray
-    candela: np.ndarray
-    multiplier: float = 1.0
-    lumens_per_lamp: float = -1.0  # −1: absolute photometry
-    n_lamps: int = 1
-    photometric_type: int = 1  # 1 = type C
-    units_type: int = 2  # 2 = metres
-    width: float = 0.0
-    length: float = 0.0
-    height: float = 0.0
-    ballast_factor: float = 1.0
-    future_use: float = 1.0
-    input_watts: float = 0.0
-    keywords: dict[str, str] = field(default_factory=dict)
-
-    def values(self) -> np.ndarray:
-        """``multiplier · candela`` (shape (n_h, n_v))."""
-        return self.multiplier * np.asarray(self.candela, dtype=np.float64)
-
-    def __call__(self, gamma: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Bilinear interpolation in (C, γ) (degrees); C is wrapped, symmetric sets mirrored."""
-        va = np.asarray(self.vertical_angles, float)
-        ha = np.asarray(self.horizontal_angles, float)
-        vals = self.values()
-        g = np.asarray(gamma, dtype=np.float64)
-        cc = np.asarray(c, dtype=np.float64) % 360.0
-        g, cc = np.broadcast_arrays(g, cc)
-        # symmetric files (LM-63 §: last horizontal angle 0, 90 or 180): mirror into the range
-        if ha.size == 1:
-            cc = np.zeros_like(cc)
-        elif ha[-1] <= 90.0 + 1e-9:
-            cc = np.where(cc > 180, 360 - cc, cc)
-            cc = np.where(cc > 90, 180 - cc, cc)
-        elif ha[-1] <= 180.0 + 1e-9:
-            cc = np.where(cc > 180, 360 - cc, cc)
-        if ha.size > 1:
-            ih = np.clip(np.searchsorted(ha, cc, side="right") - 1, 0, ha.size - 2)
-            fh = np.clip((cc - ha[ih]) / (ha[ih + 1] - ha[ih]), 0.0, 1.0)
-        else:
-            ih = np.zeros(cc.shape, dtype=np.intp)
-            fh = np.zeros(cc.shape)
-        iv = np.clip(np.searchsorted(va, g, side="right") - 1, 0, va.size - 2)
-        fv = np.clip((g - va[iv]) / (va[iv + 1] - va[iv]), 0.0, 1.0)
-        inside = (g >= va[0]) & (g <= va[-1])
-        ih1 = np.minimum(ih + 1, ha.size - 1)
-        val = (
-            (1 - fh) * (1 - fv) * vals[ih, iv]
-            + fh * (1 - fv) * vals[ih1, iv]
-            + (1 - fh) * fv * vals[ih, iv + 1]
-            + fh * fv * vals[ih1, iv + 1]
-        )
-        return np.where(inside, val, 0.0)
 
 
 def far_field_ies(
@@ -300,108 +221,6 @@ def far_field_ies(
             "LUMINAIRE": "far field of a measured light field (thesis ch. 6)",
             "OTHER": f"values in {unit}; nadir = light-field +z axis, C = atan2(-y, x)",
         },
-    )
-
-
-def _fmt(x: float) -> str:
-    return f"{x:.10g}"
-
-
-def _wrap(values: np.ndarray, per_line: int = 8) -> list[str]:
-    vals = [_fmt(float(v)) for v in np.ravel(values)]
-    return [" ".join(vals[i : i + per_line]) for i in range(0, len(vals), per_line)]
-
-
-def write_ies(path: str | Path, data: IESData) -> Path:
-    """Write an IES LM-63-2002 file (TILT=NONE).
-
-    Parameters
-    ----------
-    path : str or Path
-    data : IESData
-        ``candela`` of shape (n_horizontal, n_vertical).
-
-    Returns
-    -------
-    Path
-    """
-    va = np.asarray(data.vertical_angles, float)
-    ha = np.asarray(data.horizontal_angles, float)
-    cd = np.asarray(data.candela, float)
-    if cd.shape != (ha.size, va.size):
-        raise ValueError("candela must have shape (n_horizontal, n_vertical)")
-    lines = ["IESNA:LM-63-2002"]
-    for k, v in data.keywords.items():
-        lines.append(f"[{k}] {v}")
-    lines.append("TILT=NONE")
-    lines.append(
-        f"{data.n_lamps} {_fmt(data.lumens_per_lamp)} {_fmt(data.multiplier)} {va.size} "
-        f"{ha.size} {data.photometric_type} {data.units_type} {_fmt(data.width)} "
-        f"{_fmt(data.length)} {_fmt(data.height)}"
-    )
-    lines.append(f"{_fmt(data.ballast_factor)} {_fmt(data.future_use)} {_fmt(data.input_watts)}")
-    lines.extend(_wrap(va))
-    lines.extend(_wrap(ha))
-    for row in cd:
-        lines.extend(_wrap(row))
-    path = Path(path)
-    path.write_text("\r\n".join(lines) + "\r\n", encoding="ascii", errors="replace")
-    return path
-
-
-def read_ies(path: str | Path) -> IESData:
-    """Read an IES LM-63 file (1995/2002 header; TILT=NONE only).
-
-    Returns
-    -------
-    IESData
-    """
-    text = Path(path).read_text(encoding="latin-1")
-    lines = text.splitlines()
-    keywords: dict[str, str] = {}
-    i = 0
-    if lines and lines[0].strip().upper().startswith("IESNA"):
-        i = 1
-    while i < len(lines) and not lines[i].strip().upper().startswith("TILT"):
-        ln = lines[i].strip()
-        if ln.startswith("[") and "]" in ln:
-            key, val = ln[1:].split("]", 1)
-            keywords[key.strip()] = val.strip()
-        i += 1
-    if i >= len(lines):
-        raise ValueError("no TILT line in IES file")
-    tilt = lines[i].split("=", 1)[1].strip().upper()
-    if tilt != "NONE":
-        raise ValueError(f"only TILT=NONE is supported, got {tilt}")
-    tokens = " ".join(lines[i + 1 :]).replace(",", " ").split()
-    num = [float(t) for t in tokens]
-    n_lamps, lumens, mult, nv, nh, ptype, utype, width, length, height = num[:10]
-    ballast, future, watts = num[10:13]
-    nv, nh = int(nv), int(nh)
-    pos = 13
-    va = np.array(num[pos : pos + nv])
-    pos += nv
-    ha = np.array(num[pos : pos + nh])
-    pos += nh
-    cd = np.array(num[pos : pos + nv * nh])
-    if cd.size != nv * nh:
-        raise ValueError("IES file has fewer candela values than announced")
-    return IESData(
-        vertical_angles=va,
-        horizontal_angles=ha,
-        candela=cd.reshape(nh, nv),
-        multiplier=mult,
-        lumens_per_lamp=lumens,
-        n_lamps=int(n_lamps),
-        photometric_type=int(ptype),
-        units_type=int(utype),
-        width=width,
-        length=length,
-        height=height,
-        ballast_factor=ballast,
-        future_use=future,
-        input_watts=watts,
-        keywords=keywords,
     )
 
 
