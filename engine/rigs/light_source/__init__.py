@@ -16,7 +16,8 @@ Modules (pure numpy, the engine runs inside Blender's Python):
                     rays, irradiance on planes, the geometric-term error ``E_r`` (fig. 6.3).
 ``sampler``         photon emission from Walker/Vose alias tables (eq. 6.9, 6.10).
 ``direct``          the textured-spotlight approximation of direct illumination (eq. 6.13).
-``farfield``        intensity ``I(θ, φ)``, IES LM-63-2002 export/import, far-field irradiance.
+``farfield``        intensity ``I(θ, φ)``, its IES export, far-field irradiance.
+``ies``             IES LM-63 files of every revision: reader, flux, the IES point emitter.
 ``synthetic``       closed-form luminaires (Lambertian disk, point source behind a pinhole) and
                     their filtered measurements, for known-answer tests.
 
@@ -26,6 +27,7 @@ power in W. The mathematics and the measured accuracy are in ``docs/light-source
 
 from ..contract import RigKind
 from .figures import FIGURE_SPECS, scene_figures
+from .ies_cli import IES_VERB
 from .presets import PRESETS
 from .schema import SCHEMA
 from .stages import calibration, check_rig, fit, plan_frames, resize, simulate_frame
@@ -41,6 +43,7 @@ KIND = RigKind(
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
     presets=PRESETS,
+    verbs=(IES_VERB,),
 )
 
 __all__ = [

@@ -377,6 +377,7 @@ def summary(d: IESData, sphere_check: bool = True) -> dict:
     """The photometric data summary printed by ``python -m engine ies FILE --json``."""
     zonal = zonal_lumens(d)
     bil = bilinear_lumens(d)
+    table = zonal * d.multiplier / d.factor
     rated = d.rated_lumens
     w, ln, ht = d.dimensions_m()
     va, ha = np.asarray(d.vertical_angles), np.asarray(d.horizontal_angles)
@@ -424,8 +425,11 @@ def summary(d: IESData, sphere_check: bool = True) -> dict:
         "total_lumens_method": "zonal-lumen method (zones centred on the vertical angles)",
         "bilinear_lumens": bil,
         "zonal_vs_bilinear_percent": 100.0 * (zonal / bil - 1.0) if bil > 0 else None,
+        # the table's own flux (candela × multiplier): what the rated lamp lumens are for;
+        # ballast factors and tilt are operating conditions and stay out of the comparison
+        "table_lumens": table,
         "rated_lumens": rated,
-        "flux_vs_rated_percent": None if rated is None else 100.0 * (zonal / rated - 1.0),
+        "flux_vs_rated_percent": None if rated is None else 100.0 * (table / rated - 1.0),
     }
     if sphere_check:
         sph = sphere_lumens(d)
