@@ -180,13 +180,32 @@ def build_gobo_tree(light, image, tan_extent, group) -> None:
 
 
 def build_ies_tree(light, ies_path: Path) -> None:
-    """IES Texture (external file) → Emission Strength → Light Output."""
+    """Texture Coordinate Normal → X/Y swapped → IES Texture (external file) → Emission
+    Strength → Light Output.
+
+    Cycles reads the horizontal angle as ``C = atan2(x, y) + π`` of the light-local direction
+    (C = 0 at −Y, clockwise seen from above): the mirror image of LM-63's counter-clockwise C,
+    ``C_project = 90° − C_cycles`` in the empty's frame (measured: tests/test_blender_ies.py,
+    an asymmetric file matches the engine to 0.6 % with the swap, 10 % without). No rotation
+    undoes a mirror; swapping X and Y of the direction does (γ is unchanged).
+    """
     nt = _light_tree(light)
     nodes, links = nt.nodes, nt.links
+    coords = nodes.new("ShaderNodeTexCoord")
+    coords.location = (-700, 0)
+    sep = nodes.new("ShaderNodeSeparateXYZ")
+    sep.location = (-550, 0)
+    comb = nodes.new("ShaderNodeCombineXYZ")
+    comb.location = (-400, 0)
+    links.new(coords.outputs["Normal"], sep.inputs["Vector"])
+    links.new(sep.outputs["X"], comb.inputs["Y"])
+    links.new(sep.outputs["Y"], comb.inputs["X"])
+    links.new(sep.outputs["Z"], comb.inputs["Z"])
     ies = nodes.new("ShaderNodeTexIES")
     ies.location = (-250, 0)
     ies.mode = "EXTERNAL"
     ies.filepath = str(ies_path)
+    links.new(comb.outputs["Vector"], ies.inputs["Vector"])
     emission = nodes.new("ShaderNodeEmission")
     emission.location = (0, 0)
     links.new(ies.outputs["Fac"], emission.inputs["Strength"])
