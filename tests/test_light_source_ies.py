@@ -200,3 +200,34 @@ def test_farfield_keeps_the_reader_importable():
 
     assert farfield.read_ies is IES.read_ies and farfield.IESData is IES.IESData
     assert Path(IES.__file__).name == "ies.py"
+
+
+def test_point_emitter_photons_carry_the_file_distribution():
+    """Photons of ``[luminaire] source = "ies"`` through photon_transport.Photons: total power
+    as set, and the power in a cone as the file's interpolant integrates it."""
+    from engine.rigs.light_source.luminaires import scale_to_power, validate_luminaire
+    from engine.rigs.light_source.photon_transport import Photons
+
+    path = DATA / "asymmetric_2019_absolute_utf8.ies"
+    desc = scale_to_power(validate_luminaire(IES.ies_luminaire(path, 2.0)), 3.0)
+    photons = Photons(None, desc, np.array([1.0, 2.0, -20.0]))  # no triangles: no Mitsuba
+    n = 400_000
+    o, d, w = photons.emit(np.random.default_rng(5), n, n)
+    assert np.allclose(o, [1.0, 2.0, -20.0])
+    # weights I Ω_cell / P_cell have mean 1 and vary only with the bilinear slope inside a
+    # cell: measured 4e-5 off at 400k photons
+    assert w.sum(axis=0) == pytest.approx([3.0] * 3, rel=1e-3)
+    # power within 30° of nadir and on the C = 0 side (x > 0): the exact bilinear integral on a
+    # fine sphere grid of the same table, scaled to 3 W
+    data = IES.read_ies(path)
+    th = (np.arange(600) + 0.5) * (math.pi / 600)
+    ph = (np.arange(1200) + 0.5) * (math.pi / 600)
+    t, p = np.meshgrid(th, ph, indexing="ij")
+    dirs = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1)
+    sel = (t < math.radians(30)) & (dirs[..., 0] > 0)
+    i = data.intensity(dirs) * np.sin(t) * (math.pi / 600) ** 2
+    expect = 3.0 * i[sel].sum() / i.sum()
+    got = w[(d[:, 2] > math.cos(math.radians(30))) & (d[:, 0] > 0), 0].sum()
+    # binomial noise of ~1/7 of the photons: relative σ ≈ sqrt(6/400k) = 0.4 %; 4σ
+    assert got == pytest.approx(expect, rel=0.016)
+    assert d[:, 2].min() >= -1e-12  # the file is dark above γ = 90°

@@ -790,3 +790,110 @@ def write_ies(path: str | Path, data: IESData) -> Path:
     text = "\r\n".join(lines) + "\r\n"
     write_bytes(path, text.encode("ascii", errors="replace"))
     return path
+
+
+# ---------------------------------------------------------------------------------------------
+# a point emitter with the file's distribution (the light rig's ``[luminaire] source = "ies"``)
+
+
+class IESPointEmitter:
+    """A point light at ``position`` (mm, light-field frame) with the file's distribution,
+    scaled to ``power_w`` watts (the file gives the shape; the rig's power its size).
+
+    Photons are drawn cell by cell of the bilinear table: a cell with probability ∝ its exact
+    flux, then a direction uniform in the cell's solid angle (``p`` uniform, ``q`` by the
+    inverse of ``∫ w``); each carries ``I(ω) Ω_cell / P_cell`` (mean 1) times the source's
+    share, so the estimate is unbiased and noise-free for a table constant within cells.
+    """
+
+    def __init__(self, data: IESData, position_mm, power_w: float) -> None:
+        self.data = data
+        self.position = np.asarray(position_mm, float).reshape(3)
+        pa, qa, tab = data.grid()
+        if pa.size == 1 or qa.size < 2:
+            raise BadInput(f"{data.source}: one vertical angle only: no solid angle to emit into")
+        self.pa, self.qa = pa, qa
+        q0, q1 = np.radians(qa[:-1]), np.radians(qa[1:])
+        omega_q = _in_plane_weight(data.photometric_type, qa[:-1], qa[1:])  # ∫ w dq per row
+        dp = np.radians(np.diff(pa))
+        # exact flux of each cell of the bilinear interpolant (as in bilinear_lumens)
+        h = q1 - q0
+        if data.photometric_type == 1:
+            m1 = (np.sin(q1) - np.sin(q0) - h * np.cos(q1)) / h
+        else:
+            m1 = (h * np.sin(q1) + np.cos(q1) - np.cos(q0)) / h
+        m0 = omega_q
+        col = tab[:, :-1] * (m0 - m1) + tab[:, 1:] * m1  # (P, Q-1) ∫ over q at each plane
+        cell = 0.5 * dp[:, None] * (col[:-1] + col[1:])
+        cell = np.maximum(cell, 0.0)  # negative ringing of far fields carries no photons
+        self.flux_cd_sr = float(cell.sum())
+        if not self.flux_cd_sr > 0:
+            raise BadInput(f"{data.source}: the table's intensities integrate to no flux")
+        self.cell_flux = cell.ravel()
+        self.cdf = np.cumsum(self.cell_flux) / self.flux_cd_sr
+        self.cdf[-1] = 1.0
+        self.cell_omega = (dp[:, None] * omega_q[None, :]).ravel()
+        self.power_w = float(power_w)
+        self.w_per_cd = self.power_w / self.flux_cd_sr  # W/sr per cd
+
+    def sample(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` directions and their weights ``I(ω)/(pdf(ω) P)`` (mean 1)."""
+        r = rng.random((n, 3))
+        k = np.minimum(np.searchsorted(self.cdf, r[:, 0], side="right"), self.cdf.size - 1)
+        nq = self.qa.size - 1
+        ip, iq = k // nq, k % nq
+        p = self.pa[ip] + r[:, 1] * (self.pa[ip + 1] - self.pa[ip])
+        q0, q1 = np.radians(self.qa[iq]), np.radians(self.qa[iq + 1])
+        if self.data.photometric_type == 1:
+            q = np.arccos(np.cos(q0) - r[:, 2] * (np.cos(q0) - np.cos(q1)))
+        else:
+            q = np.arcsin(np.clip(np.sin(q0) + r[:, 2] * (np.sin(q1) - np.sin(q0)), -1, 1))
+        d = _pq_to_direction(self.data.photometric_type, p, np.degrees(q))
+        i = _bilinear(*self.data.grid(), p, np.degrees(q), self.data.photometric_type == 1)
+        pdf = self.cell_flux[k] / (self.flux_cd_sr * self.cell_omega[k])
+        return d, np.maximum(i, 0.0) / (pdf * self.flux_cd_sr)
+
+    def intensity_w_sr(self, directions: np.ndarray) -> np.ndarray:
+        """Radiant intensity (W/sr) in directions (…, 3)."""
+        return self.w_per_cd * np.maximum(self.data.intensity(directions), 0.0)
+
+    def irradiance(self, x: np.ndarray, y: np.ndarray, z: float) -> np.ndarray:
+        """Irradiance (W/m²) on the plane at ``z`` (mm from S, normal +z) at ``(x, y)`` (mm):
+        ``E = I(ω) cos θ / r²`` (broadcast like ``synthetic.LambertianDisk.irradiance``)."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        v = np.stack([x - self.position[0], y - self.position[1], np.full(x.shape, z)], -1)
+        v[..., 2] -= self.position[2]
+        r2 = np.sum(v * v, axis=-1)
+        cos = v[..., 2] / np.sqrt(r2)
+        return self.intensity_w_sr(v) * np.maximum(cos, 0.0) / (r2 * 1e-6)
+
+    label = "closed form (IES point emitter, E = I cos / r^2)"
+
+
+def ies_luminaire(path: str | Path, power_w: float, tilt_deg: float = 0.0) -> dict:
+    """The luminaire description of an IES point emitter at the luminaire's origin.
+
+    No shapes and no ordinary points: :class:`photon_transport.Photons` emits its photons
+    through :class:`IESPointEmitter` (``desc["ies"]``).
+    """
+    data = read_ies(path, tilt_deg=tilt_deg)
+    name = data.keywords.get("LUMINAIRE") or data.keywords.get("TEST") or Path(path).name
+    from .luminaires import FORMAT, SCHEMA_VERSION
+
+    return {
+        "format": FORMAT,
+        "schema": SCHEMA_VERSION,
+        "name": f"IES: {name}",
+        "shapes": [],
+        "points": [],
+        "ies": {"path": str(path), "tilt_deg": float(tilt_deg), "power_w": float(power_w)},
+    }
+
+
+def emitter_from_desc(desc: dict, offset_mm) -> IESPointEmitter | None:
+    """The IES point emitter of a luminaire description (None without one)."""
+    spec = desc.get("ies")
+    if not spec:
+        return None
+    data = read_ies(spec["path"], tilt_deg=spec.get("tilt_deg", 0.0))
+    return IESPointEmitter(data, np.asarray(offset_mm, float), spec["power_w"])

@@ -464,7 +464,7 @@ def validate_luminaire(desc: dict, source: str = "luminaire") -> dict:
         elif not isinstance(b, int | float) or not 0.0 <= b <= c:
             problems.append(f"{w}.blend_deg: {b!r}; allowed: a number in [0, cone_deg = {c}]")
         n_emit += 1
-    if not problems and n_emit == 0:
+    if not problems and n_emit == 0 and not out.get("ies"):  # ies: IES point emitter (ies.py)
         problems.append(f"{p}shapes/points: no emitter (a shape of type emitter or a point)")
     if problems:
         raise BadInput(problems)
@@ -515,6 +515,8 @@ def emitted_power(desc: dict) -> np.ndarray:
     for q in desc["points"]:
         om = point_solid_angle_factor(q["cone_deg"], q["blend_deg"])
         total += om * np.asarray(q["intensity"], float)
+    if desc.get("ies"):  # an IES point emitter (ies.py): grey, its power as given
+        total += float(desc["ies"]["power_w"])
     return total
 
 
@@ -545,6 +547,8 @@ def scale_to_power(desc: dict, power_w: float) -> dict:
             s["material"]["radiance"] = (np.asarray(s["material"]["radiance"]) * k).tolist()
     for q in out["points"]:
         q["intensity"] = (np.asarray(q["intensity"], float) * k).tolist()
+    if out.get("ies"):
+        out["ies"] = dict(out["ies"], power_w=float(out["ies"]["power_w"]) * k)
     return out
 
 
@@ -583,6 +587,7 @@ def luminaire_diameter_mm(desc: dict) -> float:
     """
     pts = [np.asarray(s["vertices"], float) for s in desc["shapes"]]
     pts += [np.asarray([q["position"]], float) for q in desc["points"]]
+    pts += [np.zeros((1, 3))] if desc.get("ies") else []  # the IES point at the origin
     allp = np.concatenate(pts)
     ext = allp.max(axis=0) - allp.min(axis=0)
     return float(max(ext[0], ext[1]))

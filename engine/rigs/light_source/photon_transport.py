@@ -165,7 +165,14 @@ class Photons:
             * np.asarray(q["intensity"], float)
             for q in g.points
         ]
-        self.src_power = np.concatenate([p_tri, np.array(p_pts).reshape(-1, 3)])  # (K+P, 3)
+        # an IES point emitter ([luminaire] source = "ies") is the last source, if there is one
+        from .ies import emitter_from_desc
+
+        self.ies = emitter_from_desc(desc, offset)
+        p_ies = [np.full(3, self.ies.power_w)] if self.ies is not None else []
+        self.src_power = np.concatenate(
+            [p_tri, np.array(p_pts).reshape(-1, 3), np.array(p_ies).reshape(-1, 3)]
+        )  # (K+P[+1], 3)
         self.emit_faces = emit
         mean = self.src_power.mean(axis=1)
         self.total_power = self.src_power.sum(axis=0)  # (3,) W
@@ -199,9 +206,14 @@ class Photons:
             o[sl], d[sl] = self._emit_triangles(src[sl], r[sl])
         if all_tri:
             return o, d, w
-        pts = ~tri
+        ies = src >= len(self.emit_faces) + len(self.geom.points)
+        pts = ~tri & ~ies
         if np.any(pts):
             o[pts], d[pts], w[pts] = self._emit_points(rng, src[pts], n_total)
+        if np.any(ies):  # the IES distribution, importance-sampled by its table (ies.py)
+            o[ies] = self.ies.position
+            d[ies], ratio = self.ies.sample(rng, int(ies.sum()))
+            w[ies] *= ratio[:, None]
         return o, d, w
 
     def _emit_triangles(self, src: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

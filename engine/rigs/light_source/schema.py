@@ -26,10 +26,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "source": Field(
             "str",
             "preset",
-            choices=("preset", "file"),
+            choices=("preset", "file", "ies"),
             label="Source",
             doc="preset: one of the built-in luminaires; file: a luminaire description (JSON, "
-            "see docs/light-source.md) such as Blender's export of a collection or light.",
+            "see docs/light-source.md) such as Blender's export of a collection or light; "
+            "ies: a point emitter with the distribution of an IES LM-63 file.",
         ),
         "preset": Field(
             "str",
@@ -44,6 +45,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
             label="Luminaire file",
             doc="source = file: the luminaire description, relative to the rig file.",
             active_when=(("luminaire.source", ("file",)),),
+        ),
+        "ies_file": Field(
+            "path",
+            "luminaire.ies",
+            label="IES file",
+            doc="source = ies: the IES LM-63 file (any revision, type A/B/C), relative to the "
+            "rig file; its nadir is the luminaire's +z, its shape is kept, power_w sets its size.",
+            active_when=(("luminaire.source", ("ies",)),),
+        ),
+        "ies_tilt_deg": Field(
+            "float",
+            0.0,
+            -90.0,
+            90.0,
+            label="IES installed tilt",
+            doc="source = ies: the tilt at which the file's TILT table factor is read "
+            "(0 = as photometered; files with TILT=NONE ignore it).",
+            active_when=(("luminaire.source", ("ies",)),),
         ),
         "power_w": Field(
             "float",
@@ -232,6 +251,22 @@ SCHEMA: dict[str, dict[str, Field]] = {
             "rays that were measured (through the filter grid onto M).",
         ),
         "resolution": Field("int", 128, 8, 2048, label="Validation resolution"),
+        "far_field_baseline": Field(
+            "str",
+            "model",
+            choices=("model", "ies"),
+            label="Far-field baseline",
+            doc="model: the far field of the reconstructed light field; ies: also an IES file "
+            "(far_field_ies) as a further far-field baseline, e.g. the maker's photometry.",
+        ),
+        "far_field_ies": Field(
+            "path",
+            "far_field.ies",
+            label="Far-field IES file",
+            doc="far_field_baseline = ies: the IES file whose point source (at the luminaire's "
+            "front, nadir +z, scaled to luminaire.power_w) is compared with the truth.",
+            active_when=(("validation.far_field_baseline", ("ies",)),),
+        ),
         "truth_photons": Field(
             "int",
             8_000_000,

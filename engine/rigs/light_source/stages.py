@@ -54,6 +54,11 @@ def load_rig_luminaire(rig: dict, root: Path | None) -> dict:
     from .luminaires import load_luminaire, preset_luminaire, scale_to_power
 
     lum = rig["luminaire"]
+    if lum["source"] == "ies":  # a point emitter with the file's distribution (ies.py)
+        from .ies import ies_luminaire
+
+        path = (root or Path.cwd()) / lum["ies_file"]
+        return ies_luminaire(path, lum["power_w"], lum["ies_tilt_deg"])
     if lum["source"] == "preset":
         desc = preset_luminaire(lum["preset"])
     else:

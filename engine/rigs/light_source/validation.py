@@ -177,6 +177,30 @@ def _disk_closed_form(rig: dict):
     )
 
 
+def _ies_closed_form(rig: dict, lum: dict):
+    """The IES point emitter of ``[luminaire] source = "ies"`` (None for other sources): its
+    irradiance ``I cos θ / r²`` is the exact truth of what the photon pass emits."""
+    from .ies import emitter_from_desc
+
+    return emitter_from_desc(lum, luminaire_position(rig)) if lum.get("ies") else None
+
+
+def _ies_baseline(rig: dict, root, planes: list[dict], rows: list[dict]) -> None:
+    """``[validation] far_field_baseline = "ies"``: the given IES file as a point source at the
+    luminaire's front, scaled to the luminaire's power, against the truth of every plane."""
+    from .ies import IESPointEmitter, read_ies
+
+    val = rig["validation"]
+    if val.get("far_field_baseline", "model") != "ies":
+        return
+    path = Path(root or Path.cwd()) / val["far_field_ies"]
+    src = IESPointEmitter(read_ies(path), luminaire_position(rig), rig["luminaire"]["power_w"])
+    for p, row in zip(planes, rows, strict=True):
+        e = _rgb(src.irradiance(p["x"][:, None], p["x"][None, :], p["z"]))
+        row["far_field_ies_rel_rms"] = rel_rms(e, p["truth"])
+        row["far_field_ies_file"] = str(path)
+
+
 def _truth_pair(rig, lum, disk, z, x, photons, rng) -> tuple[np.ndarray, np.ndarray, str]:
     """Two independent truths on the square plane with pixel centres ``x`` (both axes): two
     Mitsuba renders at half the photons each (the cost of one), or the disk's closed form
@@ -189,7 +213,7 @@ def _truth_pair(rig, lum, disk, z, x, photons, rng) -> tuple[np.ndarray, np.ndar
         xs = (x[:, None] + 0.5 * (x[1] - x[0]) * gx).ravel()
         e = disk.irradiance(xs[:, None], xs[None, :], z).reshape(res, 4, res, 4)
         t = _rgb(np.einsum("iajb,a,b->ij", e, gw / 2, gw / 2))
-        return t, t, "closed form (synthetic.LambertianDisk)"
+        return t, t, getattr(disk, "label", "closed form (synthetic.LambertianDisk)")
     size = float(x[-1] - x[0]) * res / (res - 1)
     half = max(1, photons // 2)
     t1, t2 = (_rgb(ground_truth_irradiance(rig, lum, z, size, res, half, rng)) for _ in range(2))
@@ -477,7 +501,7 @@ def validate(capture, model_dir: Path, progress) -> dict:
     st = _Setting(
         rig=rig,
         lum=lum,
-        disk=_disk_closed_form(rig),
+        disk=_disk_closed_form(rig) or _ies_closed_form(rig, lum),
         lf=lf,
         ff=far_field(lf),
         front=luminaire_position(rig),
@@ -507,6 +531,7 @@ def validate(capture, model_dir: Path, progress) -> dict:
         row, far_best = _plane_row(st, i, p, zc, z_best[i], budget, noise_scale)
         _save_plane(st, p, row, far_best)
         rows.append(row)
+    _ies_baseline(rig, capture.rig_root, planes, rows)
 
     progress.update((steps - 1) / steps, "importance sampler test")
     table = PhotonTable.load(model_dir / index["results"]["files"]["photon_table"])
@@ -547,5 +572,7 @@ def validate(capture, model_dir: Path, progress) -> dict:
         "photon_test": photon,
         "total_power_w": index["results"]["total_power_w"],
     }
+    if rows and "far_field_ies_rel_rms" in rows[0]:
+        summary["far_field_ies_rel_rms"] = by_distance("far_field_ies_rel_rms")
     progress.update(1.0, "validated")
     return summary
