@@ -38,6 +38,13 @@ def available(mi) -> bool:
     return v.startswith(("llvm_", "cuda_"))
 
 
+def supports(tracer) -> bool:
+    """Whether this pass can emit the tracer's photons: a luminaire of triangles and point
+    lights (:class:`photon_transport.Photons`). A TM-25 ray source and an IES point emitter
+    are sampled by their own (numpy) code, so those run the numpy pass."""
+    return isinstance(tracer, Photons) and getattr(tracer, "ies", None) is None
+
+
 def _pow2_quantum(bound: float) -> float:
     """The power of two ``q`` with ``bound/q`` between 2⁵¹ and 2⁵² (exact float64 sums)."""
     return math.ldexp(1.0, math.frexp(max(bound, 1e-300))[1] - 52)
