@@ -425,6 +425,70 @@ def _diffuse(rgb) -> dict:
     return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [float(x) for x in rgb]}}
 
 
+#: a Lambertian BSDF that reflects towards the camera (``eval``) but ends the path (``sample``
+#: has weight 0): in a light-tracing render it keeps the light's first diffuse hit only
+DIFFUSE_ONCE = "diffuse_once"
+_ONCE_REGISTERED: set[str] = set()
+
+
+def _diffuse_once(rgb) -> dict:
+    return {"type": DIFFUSE_ONCE, "reflectance": [float(x) for x in rgb]}
+
+
+def register_diffuse_once(mi) -> None:
+    """Register :data:`DIFFUSE_ONCE` (``{"type": "diffuse_once", "reflectance": [r, g, b]}``)
+    for the current variant; idempotent. ``eval``/``pdf`` are Mitsuba's ``diffuse`` (one-sided,
+    ρ/π cos θ_o); ``sample`` returns weight 0, so ``ptracer`` splats the first room hit of
+    every light path to the camera and goes no further (the luminaire's own mirrors, lenses
+    and diffusers keep their BSDFs: their bounces do not end the path)."""
+    import drjit as dr
+
+    variant = mi.variant()
+    if variant in _ONCE_REGISTERED:
+        return
+
+    class DiffuseOnce(mi.BSDF):
+        def __init__(self, props):
+            mi.BSDF.__init__(self, props)
+            r = props["reflectance"]
+            self.refl = mi.Color3f(float(r[0]), float(r[1]), float(r[2]))
+            flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
+            self.m_components = [flags]
+            self.m_flags = flags
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(bs.wo)
+            bs.eta = 1.0
+            bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+            bs.sampled_component = mi.UInt32(0)
+            return bs, mi.Spectrum(0.0)  # the path ends here
+
+        def _ok(self, si, wo):
+            return (mi.Frame3f.cos_theta(si.wi) > 0) & (mi.Frame3f.cos_theta(wo) > 0)
+
+        def eval(self, ctx, si, wo, active=True):
+            val = self.refl * dr.inv_pi * mi.Frame3f.cos_theta(wo)
+            return dr.select(self._ok(si, wo), val, 0.0)
+
+        def pdf(self, ctx, si, wo, active=True):
+            p = mi.warp.square_to_cosine_hemisphere_pdf(wo)
+            return dr.select(self._ok(si, wo), p, 0.0)
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+
+        def traverse(self, callback):
+            pass
+
+        def to_string(self):
+            return f"DiffuseOnce[reflectance={self.refl}]"
+
+    mi.register_bsdf(DIFFUSE_ONCE, lambda props: DiffuseOnce(props))
+    _ONCE_REGISTERED.add(variant)
+
+
 def _quad(mi, centre, normal_axis: str, sign: float, half, bsdf: dict) -> dict:
     """A rectangle centred at ``centre`` facing ``sign·axis`` with half-sizes ``half``."""
     T = mi.ScalarTransform4f
@@ -441,8 +505,23 @@ def _quad(mi, centre, normal_axis: str, sign: float, half, bsdf: dict) -> dict:
     return {"type": "rectangle", "to_world": tr @ rot @ T().scale([sx, sy, 1.0]), "bsdf": bsdf}
 
 
-def room_geometry(mi, room: Room, opening_half: tuple[float, float], lf_patch: bool) -> dict:
-    """Mitsuba shapes of the room (mm). ``lf_patch``: a black patch 1 mm behind the opening."""
+def room_geometry(
+    mi,
+    room: Room,
+    opening_half: tuple[float, float],
+    lf_patch: bool,
+    once: bool = False,
+    shade: tuple[float, float, float, float, float] | None = None,
+) -> dict:
+    """Mitsuba shapes of the room (mm). ``lf_patch``: a black patch 1 mm behind the opening.
+
+    ``once``: every room surface is :data:`DIFFUSE_ONCE` (it reflects towards the camera but
+    ends the light path: a light-tracing render then holds only light whose first hit outside
+    the luminaire is the visible surface). ``shade = (s0, s1, t0, t1, d)``: a black shade
+    (:func:`shade_mesh`) from the opening to the measured region M at ``z = d``."""
+    if once:
+        register_diffuse_once(mi)
+    diffuse = _diffuse_once if once else _diffuse
     w2, d2, h = room.width / 2, room.depth / 2, room.height
     ox, oy = (float(x) for x in opening_half)
     if not (0 < ox < w2 and 0 < oy < d2):
@@ -450,11 +529,11 @@ def room_geometry(mi, room: Room, opening_half: tuple[float, float], lf_patch: b
             f"room: the light's opening on S (±{ox:g} × ±{oy:g} mm) does not fit the "
             f"{room.width:g} × {room.depth:g} mm ceiling"
         )
-    white, floor = _diffuse([0.7] * 3), _diffuse([0.5] * 3)
+    white, floor = diffuse([0.7] * 3), diffuse([0.5] * 3)
     out = {
         "floor": _quad(mi, (0, 0, h), "z", -1, (w2, d2), floor),
-        "wall_left": _quad(mi, (-w2, 0, h / 2), "x", +1, (d2, h / 2), _diffuse([0.6, 0.2, 0.2])),
-        "wall_right": _quad(mi, (w2, 0, h / 2), "x", -1, (d2, h / 2), _diffuse([0.2, 0.6, 0.2])),
+        "wall_left": _quad(mi, (-w2, 0, h / 2), "x", +1, (d2, h / 2), diffuse([0.6, 0.2, 0.2])),
+        "wall_right": _quad(mi, (w2, 0, h / 2), "x", -1, (d2, h / 2), diffuse([0.2, 0.6, 0.2])),
         "wall_back": _quad(mi, (0, d2, h / 2), "y", -1, (w2, h / 2), white),
         "wall_front": _quad(mi, (0, -d2, h / 2), "y", +1, (w2, h / 2), white),
         # the ceiling (facing +z, into the room) around the opening
@@ -469,11 +548,42 @@ def room_geometry(mi, room: Room, opening_half: tuple[float, float], lf_patch: b
     out["box"] = {
         "type": "cube",
         "to_world": T().translate([bx, by, h - s]) @ T().scale([s, s, s]),
-        "bsdf": _diffuse([0.6, 0.6, 0.3]),
+        "bsdf": diffuse([0.6, 0.6, 0.3]),
     }
     if lf_patch:
         out["opening_patch"] = _quad(mi, (0, 0, -1.0), "z", +1, (ox, oy), _diffuse([0, 0, 0]))
+    if shade is not None:
+        out["shade"] = shade_mesh(mi, room, (ox, oy), shade)
     return out
+
+
+def shade_mesh(mi, room: Room, opening_half, shade) -> object:
+    """A black (absorbing, both sides) shade: the four sides of the frustum from the ceiling
+    opening ``±opening_half`` at z = 0 to the measured region ``M = [s0, s1] × [t0, t1]`` at
+    ``z = d``. A straight ray that enters the frustum through the opening leaves it through M
+    or through a side (it is convex), so the shade passes exactly the light the light field
+    holds and absorbs the light through the opening that misses M; it is open at the bottom."""
+    from ...sim.meshes import triangle_mesh
+
+    s0, s1, t0, t1, d = (float(x) for x in shade)
+    ox, oy = (float(x) for x in opening_half)
+    if (
+        not (0 < d < room.height)
+        or max(abs(s0), abs(s1)) >= room.width / 2
+        or max(abs(t0), abs(t1)) >= room.depth / 2
+    ):
+        raise BadInput(
+            f"room: the shade down to M ([{s0:g}, {s1:g}] × [{t0:g}, {t1:g}] mm at {d:g} mm) "
+            f"does not fit the {room.width:g} × {room.depth:g} × {room.height:g} mm room"
+        )
+    top = [(-ox, -oy, 0.0), (ox, -oy, 0.0), (ox, oy, 0.0), (-ox, oy, 0.0)]
+    bottom = [(s0, t0, d), (s1, t0, d), (s1, t1, d), (s0, t1, d)]
+    v = np.array(top + bottom, float)
+    f = np.array(
+        [[k, (k + 1) % 4, 4 + k] for k in range(4)]
+        + [[(k + 1) % 4, 4 + (k + 1) % 4, 4 + k] for k in range(4)]
+    )
+    return triangle_mesh(mi, "shade", v, f, albedo=0.0)
 
 
 def room_camera(room: Room, width: int, height: int, fov_deg: float = 80.0):
@@ -487,18 +597,22 @@ def room_camera(room: Room, width: int, height: int, fov_deg: float = 80.0):
     return cam_mod.look_at_camera(pos, target, np.array([0.0, 0.0, 1.0]), width, height, f)
 
 
-def _integrator(kind: str, max_depth: int) -> dict:
+#: bounces a truth path may take inside the luminaire (mirrors, lenses) on top of the room's
+#: depth: the same allowance as the ptracer references of ``reference_renders``
+LUMINAIRE_DEPTH = 16
+
+
+def _integrator(kind: str, max_depth: int, roulette: bool = False) -> dict:
     if kind not in ("path", "ptracer"):
         raise BadInput(f"integrator: {kind!r}; allowed: path, ptracer")
     if max_depth < 2:
         raise BadInput(f"max_depth: {max_depth}; allowed: an integer >= 2 (2 = direct light)")
-    # rr_depth = max_depth: no Russian roulette (it would end every path of negative weight)
-    return {
-        "type": kind,
-        "max_depth": int(max_depth),
-        "rr_depth": int(max_depth),
-        "hide_emitters": True,
-    }
+    # rr_depth = max_depth: no Russian roulette for the light field (it would end every path
+    # of negative weight); the truth's weights are positive and keep Mitsuba's default (5)
+    out = {"type": kind, "max_depth": int(max_depth), "hide_emitters": True}
+    if not roulette:
+        out["rr_depth"] = int(max_depth)
+    return out
 
 
 def room_scene(
@@ -511,13 +625,17 @@ def room_scene(
     max_depth: int,
     resolution: tuple[int, int],
     spp: int,
+    once: bool = False,
+    shade=None,
+    roulette: bool = False,
 ) -> dict:
-    """The Mitsuba scene dict: the room, ``light`` (scene entries), a camera, an integrator."""
+    """The Mitsuba scene dict: the room, ``light`` (scene entries), a camera, an integrator.
+    ``once``, ``shade``: :func:`room_geometry`."""
     cam = room_camera(room, *resolution)
     return {
         "type": "scene",
-        "integrator": _integrator(integrator, max_depth),
-        **room_geometry(mi, room, opening_half, lf_patch),
+        "integrator": _integrator(integrator, max_depth, roulette),
+        **room_geometry(mi, room, opening_half, lf_patch, once, shade),
         **light,
         "sensor": cam.mitsuba_sensor(mi, spp),
     }
@@ -526,6 +644,17 @@ def room_scene(
 def lightfield_light(source: str) -> dict:
     """The scene entry of the light field (its own frame is the room's: identity)."""
     return {"light": {"type": PLUGIN, "source": str(source), "scene_unit_mm": 1.0}}
+
+
+def measured_region(data: EmitterData) -> tuple[float, float, float, float, float]:
+    """``(s0, s1, t0, t1, d)``: the region of the plane z = d that the light field holds
+    (Setup A: the union of the views' own M, moved by the filter centres)."""
+    s0, s1, t0, t1 = data.extent
+    if data.sensor_follows_filter:
+        (nu, nv), (hu, hv), (cu, cv) = data.views, data.spacing, data.first_centre
+        s0, s1 = s0 + cu, s1 + cu + (nu - 1) * hu
+        t0, t1 = t0 + cv, t1 + cv + (nv - 1) * hv
+    return (float(s0), float(s1), float(t0), float(t1), float(data.distance))
 
 
 def render_room(
@@ -537,9 +666,11 @@ def render_room(
     spp: int = 64,
     seed: int = 0,
     variant: str | None = None,
+    shade: bool = False,
 ) -> np.ndarray:
     """Render the room lit by the light field ``source`` (model folder or :func:`add_source`
-    key); returns the radiance image (H, W, 3), W/(m²·sr)."""
+    key); returns the radiance image (H, W, 3), W/(m²·sr). ``max_depth`` 2 is the direct
+    light (the light field starts outside the luminaire); ``shade``: :func:`shade_mesh`."""
     from ...sim.runtime import mitsuba
 
     mi, _ = mitsuba(variant)
@@ -555,6 +686,7 @@ def render_room(
         max_depth,
         resolution,
         spp,
+        shade=measured_region(data) if shade else None,
     )
     img = mi.render(mi.load_dict(scene), seed=int(seed), spp=int(spp))
     return np.array(img, dtype=np.float64)[..., :3]
@@ -570,21 +702,31 @@ def render_room_truth(
     position_mm: tuple[float, float, float],
     opening_half: tuple[float, float],
     room: Room = Room(),
-    integrator: str = "path",
+    part: str = "all",
     max_depth: int = 8,
     resolution: tuple[int, int] = (160, 120),
     spp: int = 64,
     seed: int = 0,
     variant: str | None = None,
+    shade=None,
 ) -> np.ndarray:
     """The same room lit by the luminaire's own geometry (meshes, emitters, reflectors as
     :mod:`reference_renders` builds them) at ``position_mm`` in the light-field frame, behind
-    the same ceiling opening (the ceiling blocks what the grid on S did not measure)."""
+    the same ceiling opening (the ceiling blocks what the grid on S did not measure).
+
+    Light tracing (``ptracer``: a path tracer from the camera cannot find a bulb behind a
+    mirror). Depth counts the luminaire's internal bounces too, so the truth gets
+    :data:`LUMINAIRE_DEPTH` more than ``max_depth``. ``part``: ``"all"`` (the room diffuse)
+    or ``"direct"`` (the room :data:`DIFFUSE_ONCE`: light whose first hit outside the
+    luminaire is the visible surface, however often it bounced inside). ``shade``: the region
+    ``(s0, s1, t0, t1, d)`` of :func:`shade_mesh`, or None."""
     from ...sim.runtime import mitsuba
     from .luminaire_geometry import luminaire_geometry
     from .luminaires import validate_luminaire
     from .reference_renders import _luminaire_scene_dict
 
+    if part not in ("all", "direct"):
+        raise BadInput(f"part: {part!r}; allowed: all, direct")
     mi, _ = mitsuba(variant)
     geom = luminaire_geometry(validate_luminaire(luminaire), np.asarray(position_mm, float))
     if geom.emitter_positions()[:, 2].max() > 0.0:
@@ -592,13 +734,73 @@ def render_room_truth(
             f"luminaire position {list(position_mm)}: the luminaire reaches z = "
             f"{geom.emitter_positions()[:, 2].max():.1f} mm, in front of S (the ceiling)"
         )
+    depth = (2 if part == "direct" else max_depth) + LUMINAIRE_DEPTH
     with tempfile.TemporaryDirectory(prefix="acqlab_room_") as tmp:
         light = _luminaire_scene_dict(mi, geom, Path(tmp))
         scene = room_scene(
-            mi, room, light, opening_half, False, integrator, max_depth, resolution, spp
+            mi,
+            room,
+            light,
+            opening_half,
+            False,
+            "ptracer",
+            depth,
+            resolution,
+            spp,
+            once=part == "direct",
+            shade=shade,
+            roulette=True,
         )
         img = mi.render(mi.load_dict(scene), seed=int(seed), spp=int(spp))
     return np.array(img, dtype=np.float64)[..., :3]
+
+
+def opening_light(
+    luminaire: dict,
+    position_mm: tuple[float, float, float],
+    opening_half: tuple[float, float],
+    region: tuple[float, float, float, float, float],
+    photons: int = 400_000,
+    seed: int = 0,
+    variant: str | None = None,
+) -> dict:
+    """The luminaire's light through the ceiling opening, and how much of it misses M.
+
+    Photons traced through the luminaire's geometry (:class:`photon_transport.Photons`),
+    followed in straight lines from where they leave it: through the opening ``±opening_half``
+    at z = 0, then to ``z = d`` inside ``region = (s0, s1, t0, t1, d)`` or not. Returns the
+    mean-channel powers (W) ``emitted``, ``through_opening``, ``missing_m`` (through the
+    opening, outside M at z = d: light the light field cannot hold), ``missing_fraction`` =
+    missing_m / through_opening and its binomial standard error."""
+    from ...sim.runtime import mitsuba
+    from .luminaires import validate_luminaire
+    from .photon_transport import Photons
+
+    mi, _ = mitsuba(variant)
+    ph = Photons(mi, validate_luminaire(luminaire), np.asarray(position_mm, float))
+    rng = np.random.default_rng([int(seed), 6_13])
+    o, d, w = ph.emit(rng, int(photons), int(photons))
+    o, d, w, _ = ph.trace(rng, o, d, w)
+    w = w.mean(axis=1)
+    t0 = -o[:, 2] / d[:, 2]  # escaping photons have d_z > 0 and start behind S
+    p0 = o + t0[:, None] * d
+    ox, oy = opening_half
+    through = (np.abs(p0[:, 0]) <= ox) & (np.abs(p0[:, 1]) <= oy) & (t0 >= 0)
+    s0, s1, q0, q1, dist = region
+    p1 = o + ((dist - o[:, 2]) / d[:, 2])[:, None] * d
+    in_m = (p1[:, 0] >= s0) & (p1[:, 0] <= s1) & (p1[:, 1] >= q0) & (p1[:, 1] <= q1)
+    p_open = float(w[through].sum())
+    p_miss = float(w[through & ~in_m].sum())
+    frac = p_miss / p_open if p_open > 0 else float("nan")
+    n_open = int(through.sum())
+    return {
+        "emitted_w": float(ph.total_power.mean()),
+        "through_opening_w": p_open,
+        "missing_m_w": p_miss,
+        "missing_fraction": frac,
+        "missing_fraction_se": math.sqrt(frac * (1 - frac) / n_open) if n_open else float("nan"),
+        "photons": int(photons),
+    }
 
 
 def rel_rms(a: np.ndarray, b: np.ndarray) -> float:
@@ -608,6 +810,21 @@ def rel_rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.sum((a - b) ** 2) / den)) if den > 0 else float("nan")
 
 
+def _compare(fig: dict, key: str, mine: dict, truth: dict, noise_truth: dict) -> None:
+    """Figures of the two-seed means ``mine`` (seeds 3, 4) against ``truth`` (seeds 1, 2)."""
+    for part in ("direct", "indirect", "all"):
+        a = 0.5 * (mine[3][part] + mine[4][part])
+        ref = 0.5 * (truth[1][part] + truth[2][part])
+        err = rel_rms(a, ref)
+        lf_noise = rel_rms(mine[3][part], mine[4][part]) / 2.0
+        fig[f"rel_rms_{key}_{part}"] = err
+        fig[f"lightfield_mean_noise_{key}_{part}"] = lf_noise
+        # what the noise of both means does not explain (0 when noise explains it all)
+        excess = err**2 - lf_noise**2 - noise_truth[part] ** 2
+        fig[f"excess_{key}_{part}"] = math.sqrt(max(excess, 0.0))
+        fig[f"power_ratio_{key}_{part}"] = float(a.sum() / ref.sum())
+
+
 def validate_room(
     source: str | Path,
     luminaire: dict,
@@ -615,71 +832,84 @@ def validate_room(
     room: Room = Room(),
     resolution: tuple[int, int] = (160, 120),
     spp: int = 64,
-    max_depth: int = 8,
+    max_depth: int = 24,
     integrators: tuple[str, ...] = ("path", "ptracer"),
     variant: str | None = None,
+    truth_spp: int | None = None,
+    shades: tuple[bool, ...] = (False, True),
+    photons: int = 400_000,
 ) -> dict:
     """The light field's room against the luminaire's own room, direct and indirect.
 
-    Renders: the truth (``path``) with seeds 1 and 2 at ``max_depth`` 2 (direct light: emitter
-    → surface → camera) and at ``max_depth`` (all), and the light field with each of
-    ``integrators`` at seeds 3 and 4 likewise. Indirect = all − direct. ``rel_rms_<i>_<part>``
-    (:func:`rel_rms`) compares the mean of the light field's two seeds with the mean of the
-    truth's two; ``truth_noise`` is ``rel_rms(seed 1, seed 2)/√2`` (one truth image's noise),
-    ``truth_mean_noise`` and ``lightfield_mean_noise`` half of the two seeds' ``rel_rms`` (the
-    means' noise); ``excess`` = ``√(rel_rms² − both means' noise²)`` (0 if negative): the
-    difference that noise does not explain. The luminaire's internal bounces (reflectors)
-    count as depth in the truth, so its direct part is exact for luminaires without
-    reflectors only (``reflector_bounces`` says whether the luminaire has any).
+    For each of ``shades`` (False: the open room; True: with the black shade of
+    :func:`shade_mesh` in both renders, so the truth holds only the light the light field can
+    hold): the truth (:func:`render_room_truth`, ``ptracer``, ``truth_spp``) at seeds 1 and 2,
+    direct (room :data:`DIFFUSE_ONCE`) and all (``max_depth`` room depth), and the light field
+    with each of ``integrators`` at seeds 3 and 4, direct (``max_depth`` 2) and all.
+    Indirect = all − direct. ``rel_rms_<i>[_shade]_<part>`` (:func:`rel_rms`) compares the mean
+    of the light field's two seeds with the mean of the truth's two; ``truth_noise`` is
+    ``rel_rms(seed 1, seed 2)/√2`` (one truth image's noise), ``truth_mean_noise`` and
+    ``lightfield_mean_noise`` half of the two seeds' ``rel_rms`` (the means' noise);
+    ``excess`` = ``√(rel_rms² − both means' noise²)`` (0 if negative): the difference that
+    noise does not explain. ``opening``: :func:`opening_light` (the fraction of the truth's
+    light through the opening that misses M). With ``max_depth`` 24 and albedos ≤ 0.7, the
+    light beyond the depth limit is < 0.7²³ ≈ 3·10⁻⁴ of the direct light on either side.
 
     Returns
     -------
     dict
-        ``truth`` / ``lightfield_<integrator>``: ``{"direct", "indirect", "all"}`` images;
-        ``figures``: ``rel_rms_<integrator>_<part>``, ``lightfield_mean_noise_<i>_<part>``,
-        ``excess_<i>_<part>``, ``truth_noise_<part>``, ``truth_mean_noise_<part>``,
-        ``power_ratio_<integrator>_<part>`` (Σ light field / Σ truth), ``wall_s``.
+        ``truth[_shade]`` / ``lightfield_<integrator>[_shade]``: ``{"direct", "indirect",
+        "all"}`` images (two-seed means); ``figures``; ``settings``.
     """
     t0 = time.perf_counter()
     data = _source(str(source))
     opening = _opening(data)
-    common = {"room": room, "resolution": resolution, "spp": spp, "variant": variant}
-    truth = {}
-    for seed in (1, 2):
-        d = render_room_truth(luminaire, position_mm, opening, max_depth=2, seed=seed, **common)
-        a = render_room_truth(
-            luminaire, position_mm, opening, max_depth=max_depth, seed=seed, **common
-        )
-        truth[seed] = {"direct": d, "all": a, "indirect": a - d}
-    out: dict = {"truth": {k: 0.5 * (truth[1][k] + truth[2][k]) for k in truth[1]}}
+    region = measured_region(data)
+    truth_spp = int(truth_spp or spp)
+    common = {"room": room, "resolution": resolution, "variant": variant}
+    out: dict = {}
     fig: dict = {}
-    for part in ("direct", "indirect", "all"):
-        diff = rel_rms(truth[1][part], truth[2][part])
-        fig[f"truth_noise_{part}"] = diff / math.sqrt(2.0)
-        fig[f"truth_mean_noise_{part}"] = diff / 2.0
-    for integ in integrators:
-        runs = {}
-        for seed in (3, 4):
-            d = render_room(source, room, integ, 2, resolution, spp, seed, variant)
-            a = render_room(source, room, integ, max_depth, resolution, spp, seed, variant)
-            runs[seed] = {"direct": d, "all": a, "indirect": a - d}
-        imgs = {k: 0.5 * (runs[3][k] + runs[4][k]) for k in runs[3]}
-        out[f"lightfield_{integ}"] = imgs
-        for part, img in imgs.items():
-            ref = out["truth"][part]
-            err = rel_rms(img, ref)
-            lf_noise = rel_rms(runs[3][part], runs[4][part]) / 2.0
-            fig[f"rel_rms_{integ}_{part}"] = err
-            fig[f"lightfield_mean_noise_{integ}_{part}"] = lf_noise
-            # what the noise of both means does not explain (0 when noise explains it all)
-            excess = err**2 - lf_noise**2 - fig[f"truth_mean_noise_{part}"] ** 2
-            fig[f"excess_{integ}_{part}"] = math.sqrt(max(excess, 0.0))
-            fig[f"power_ratio_{integ}_{part}"] = float(img.sum() / ref.sum())
-    desc_shapes = luminaire.get("shapes", [])
-    fig["reflector_bounces"] = any(
-        s.get("material", {}).get("type") in ("mirror", "rough_conductor", "dielectric", "diffuse")
-        for s in desc_shapes
-    )
+    for shade in shades:
+        suffix = "_shade" if shade else ""
+        truth = {}
+        for seed in (1, 2):
+            kw = {**common, "spp": truth_spp, "seed": seed, "shade": region if shade else None}
+            d = render_room_truth(luminaire, position_mm, opening, part="direct", **kw)
+            a = render_room_truth(luminaire, position_mm, opening, max_depth=max_depth, **kw)
+            truth[seed] = {"direct": d, "all": a, "indirect": a - d}
+        out[f"truth{suffix}"] = {k: 0.5 * (truth[1][k] + truth[2][k]) for k in truth[1]}
+        noise = {}
+        for part in ("direct", "indirect", "all"):
+            diff = rel_rms(truth[1][part], truth[2][part])
+            fig[f"truth_noise{suffix}_{part}"] = diff / math.sqrt(2.0)
+            fig[f"truth_mean_noise{suffix}_{part}"] = noise[part] = diff / 2.0
+        for integ in integrators:
+            runs = {}
+            for seed in (3, 4):
+                kw = {**common, "spp": spp, "seed": seed, "shade": shade}
+                d = render_room(source, integrator=integ, max_depth=2, **kw)
+                a = render_room(source, integrator=integ, max_depth=max_depth, **kw)
+                runs[seed] = {"direct": d, "all": a, "indirect": a - d}
+            out[f"lightfield_{integ}{suffix}"] = {
+                k: 0.5 * (runs[3][k] + runs[4][k]) for k in runs[3]
+            }
+            _compare(fig, integ + suffix, runs, truth, noise)
+    out["opening"] = opening_light(luminaire, position_mm, opening, region, photons, 0, variant)
+    fig["missing_fraction"] = out["opening"]["missing_fraction"]
     fig["wall_s"] = time.perf_counter() - t0
     out["figures"] = fig
+    out["settings"] = {
+        "room_mm": [room.width, room.depth, room.height],
+        "box_mm": [room.box_size, *room.box_centre],
+        "resolution": list(resolution),
+        "spp": spp,
+        "truth_spp": truth_spp,
+        "max_depth": max_depth,
+        "truth_extra_depth": LUMINAIRE_DEPTH,
+        "integrators": list(integrators),
+        "shades": list(shades),
+        "opening_half_mm": list(opening),
+        "measured_region_mm": list(region),
+        "luminaire_position_mm": [float(x) for x in position_mm],
+    }
     return out
