@@ -98,6 +98,72 @@ def test_the_plane_test_can_fail(pinhole):
     assert err > 1.5 * noise + 0.02
 
 
+def test_nee_is_the_spot_sum_at_many_points(pinhole):
+    """The plugin's ``sample_direction`` averaged over stratified spot choices = the numpy spot
+    sum (eq. 6.13) at 200 random points and receiver normals: no noise-limited truth."""
+    import drjit as dr
+
+    mi, _ = mitsuba(None)
+    ME.register_lightfield_emitter(mi)
+    em = mi.load_dict({"type": "scene", "light": {"type": "lightfield", "source": "test_pinhole"}})
+    em = em.emitters()[0]
+    rng = np.random.default_rng(7)
+    n_pts, n_x = 200, 4096
+    pts = np.concatenate([rng.uniform(-250, 250, (n_pts, 2)), rng.uniform(100, 900, (n_pts, 1))], 1)
+    nrm = rng.normal(size=(n_pts, 3))
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    p = np.repeat(pts, n_x, 0).astype(np.float32)
+    it = dr.zeros(mi.Interaction3f, len(p))
+    it.p = mi.Point3f(*[mi.Float(np.ascontiguousarray(p[:, k])) for k in range(3)])
+    x = np.tile((np.arange(n_x) + 0.5) / n_x, n_pts).astype(np.float32)
+    ds, w = em.sample_direction(it, mi.Point2f(mi.Float(x), 0.5), True)
+    cos = np.abs(np.sum(np.array(ds.d).T * np.repeat(nrm, n_x, 0), axis=1))  # |cos|, as numpy
+    e = (np.array(w).T[:, 0] * cos).reshape(n_pts, n_x).mean(axis=1)
+    ref = np.asarray(D.direct_irradiance(pinhole, pts, nrm)).reshape(n_pts, -1)[:, 0]
+    # measured: rel_rms 0.0019, max |e − ref| 0.3 % of max ref: the 4096 strata of the spot
+    # choice (each spot's share of them is off by ≤ 1/4096) and float32. A 10 % error in the
+    # direct light (scale, a pixel's shift of the gobos, a wrong cos³) gives ≥ 0.1.
+    assert ME.rel_rms(e, ref) < 0.01
+    assert np.abs(e - ref).max() < 0.01 * np.abs(ref).max()
+
+
+def test_direct_counts_the_reflector_bounces():
+    """DIFFUSE_ONCE keeps the light whose first hit outside the luminaire is the floor, however
+    often it bounced in the flashlight's paraboloid; ``max_depth`` 2 would lose the beam."""
+    import tempfile
+    from pathlib import Path
+
+    from engine.rigs.light_source.luminaire_geometry import luminaire_geometry
+    from engine.rigs.light_source.reference_renders import _luminaire_scene_dict
+
+    mi, _ = mitsuba(None)
+    ME.register_diffuse_once(mi)
+    geom = luminaire_geometry(preset_luminaire("flashlight"), np.array([0.0, 0.0, -5.0]))
+    floor = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.5] * 3}}
+    sums = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        light = _luminaire_scene_dict(mi, geom, Path(tmp))
+        for name, bsdf, depth in (
+            ("all", floor, 18),
+            ("once", {"type": "diffuse_once", "reflectance": [0.5] * 3}, 18),
+            ("depth2", floor, 2),
+        ):
+            scene = {
+                "type": "scene",
+                "integrator": {"type": "ptracer", "max_depth": depth, "hide_emitters": True},
+                "floor": _rectangle(mi, 0, 0, Z, 800.0, 800.0, bsdf, True),
+                **light,
+                "sensor": _plane_camera(Z, 1600.0, 1600.0, (16, 16)).mitsuba_sensor(mi, 64),
+            }
+            img = mi.render(mi.load_dict(scene), seed=1, spp=64)
+            sums[name] = float(np.array(img, float)[..., :3].sum())
+    # measured: once/all = 0.9999 (only the floor is outside the luminaire; light the floor
+    # sends back into the reflector and out again is < 0.1 %), depth2/all = 0.33 (the bulb's
+    # direct light; the paraboloid's beam needs ≥ 1 more bounce)
+    assert sums["once"] / sums["all"] == pytest.approx(1.0, abs=0.01)
+    assert sums["depth2"] / sums["all"] < 0.5
+
+
 def test_room_against_the_luminaire(pinhole):
     """The room lit by the light field against the pinhole_point preset's own meshes."""
     room = ME.Room(width=1000, depth=1000, height=800, box_size=200, box_centre=(150, 100))
@@ -108,18 +174,23 @@ def test_room_against_the_luminaire(pinhole):
         room=room,
         resolution=(32, 24),
         spp=16,
+        shades=(True,),
+        photons=50_000,
     )
     f = r["figures"]
     for integ in ("path", "ptracer"):
-        # measured at this size: power ratios 0.99-1.03 (direct, all) and 1.04-1.07 (indirect,
-        # noise 0.33-0.57 per image); the excess over both means' noise is 0 (direct, all):
-        # noise dominates at 16 spp. The edge blur of the reconstruction (0.10-0.12 at 256 spp,
-        # docs) is below what this size resolves.
+        # measured at this size (truth = ptracer, whose splats of a point light are noisy):
+        # power ratios 0.94-0.97 (direct, all), 0.96-0.98 (indirect); mean noise 0.17-0.35
+        # (light field), 0.48 (truth); the excess over it 0 (direct, all). This only catches
+        # gross errors: test_nee_is_the_spot_sum_at_many_points catches 10 % in the direct
+        # light, the flashlight table in the docs measures the rest.
         for part in ("direct", "all"):
-            assert f[f"power_ratio_{integ}_{part}"] == pytest.approx(1.0, abs=0.08)
-            assert f[f"excess_{integ}_{part}"] < 0.2
-        assert f[f"power_ratio_{integ}_indirect"] == pytest.approx(1.0, abs=0.25)
-    assert r["truth"]["all"].shape == (24, 32, 3)
+            assert f[f"power_ratio_{integ}_shade_{part}"] == pytest.approx(1.0, abs=0.1)
+            assert f[f"excess_{integ}_shade_{part}"] < 0.2
+        assert f[f"power_ratio_{integ}_shade_indirect"] == pytest.approx(1.0, abs=0.25)
+    # the pinhole's cone (radius 6 mm on S, 96 mm at M) passes the opening and reaches M whole
+    assert f["missing_fraction"] < 1e-3
+    assert r["truth_shade"]["all"].shape == (24, 32, 3)
 
 
 def test_bad_source_is_one_clear_message(tmp_path):
@@ -142,3 +213,59 @@ def test_render_room_cli_writes_the_exr(pinhole, tmp_path, cli):
     bad = cli("render-room", str(tmp_path / "none"), "--out", str(tmp_path / "x.exr"))
     assert bad.returncode == 2 and "model.json" in bad.stderr and "Traceback" not in bad.stderr
     assert not (tmp_path / "x.exr").exists()
+
+
+def _pinhole_capture(root, marker: bool = True):
+    """A capture folder whose calibration names the pinhole_point preset as simulated truth
+    (as the simulator writes it: power 4π W = the closed form's 1 W/sr)."""
+    from engine.capture import Capture
+
+    lum = {"source": "preset", "preset": "pinhole_point", "file": "luminaire.json"}
+    lum.update({"power_w": 4 * math.pi, "distance_mm": 0.0, "offset_x_mm": 0.0})
+    lum["offset_y_mm"] = 0.0
+    calib = {"simulated_truth": {"luminaire": lum}} if marker else {}
+    Capture.create_or_resume(root, {"kind": "light_source", "name": "pinhole"}, [], calib)
+
+
+def test_render_room_validate_cli(pinhole, tmp_path, cli):
+    from engine.rigs.light_source.model_io import write_light_model
+
+    model = tmp_path / "model"
+    write_light_model(
+        model, pinhole, capture_root=None, luminaire_position_mm=(0, 0, 0), luminaire_diameter_mm=6
+    )
+    _pinhole_capture(tmp_path / "cap")
+    out = tmp_path / "val" / "room.json"
+    out.parent.mkdir()
+    args = ("--width", "16", "--spp", "8", "--integrators", "ptracer", "--shade", "on")
+    args += ("--max-depth", "4", "--room-mm", "1000", "1000")
+    r = cli(
+        "render-room",
+        str(model),
+        "--validate",
+        str(tmp_path / "cap"),
+        "--out",
+        str(out),
+        *args,
+        "800",
+    )
+    assert r.returncode == 0, r.stderr
+    import json
+
+    rep = json.loads(out.read_text())
+    f = rep["figures"]
+    # 16 × 12 pixels at 8 spp: noise ~0.3 per image; the shaded direct power is the same light
+    assert f["power_ratio_ptracer_shade_direct"] == pytest.approx(1.0, abs=0.15)
+    assert 0 <= f["missing_fraction"] < 1e-3 and rep["settings"]["max_depth"] == 4
+    assert (out.parent / rep["images"]["truth_shade_all"]).exists()
+    _pinhole_capture(tmp_path / "bare", marker=False)
+    bad = cli(
+        "render-room",
+        str(model),
+        "--validate",
+        str(tmp_path / "bare"),
+        "--out",
+        str(tmp_path / "x.json"),
+    )
+    assert bad.returncode == 2 and "simulated_truth" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "x.json").exists()

@@ -38,6 +38,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--integrators", default="path,ptracer", help="light-field integrators to validate"
     )
     p.add_argument(
+        "--shade",
+        choices=("both", "on", "off"),
+        default="both",
+        help="with --validate: the open room (off), the room with the black shade to M (on)",
+    )
+    p.add_argument(
         "--room-mm",
         type=float,
         nargs=3,
@@ -131,6 +137,7 @@ def validate_room_file(
     integrators="path,ptracer",
     room_mm=None,
     variant=None,
+    shade="both",
 ) -> dict:
     """:func:`mitsuba_emitter.validate_room` of ``model`` against the luminaire of
     ``capture``; writes ``out`` (JSON: figures, settings) and the means as EXRs beside it."""
@@ -160,6 +167,7 @@ def validate_room_file(
         max_depth=max_depth,
         integrators=integ,
         variant=variant,
+        shades={"both": (False, True), "on": (True,), "off": (False,)}[shade],
     )
     out = Path(out)
     images = {}
@@ -195,6 +203,7 @@ def run(args: argparse.Namespace, progress) -> int:
             args.integrators,
             args.room_mm,
             args.variant,
+            args.shade,
         )
         progress.done({"report": str(args.out), "figures": info["figures"]})
         if progress.mode != "json":
