@@ -509,7 +509,11 @@ def phase2(work: str) -> None:
     import bpy
 
     def enable():
-        bpy.ops.wm.read_userpref()  # the bpy module starts with factory preferences
+        if bpy.app.version >= (4, 3, 0):
+            bpy.ops.wm.read_userpref()  # the bpy module starts with factory preferences
+        else:  # bpy 4.2.0 as a module segfaults in read_userpref, even on empty preferences
+            # (measured 2026-12-15, no extension involved): enable the installed copy instead
+            bpy.ops.preferences.addon_enable(module=MODULE)
         return MODULE in bpy.context.preferences.addons and hasattr(bpy.types.Scene, "acqlab")
 
     if not checks.step("enabled_from_preferences", lambda: (enable(), None)):

@@ -24,10 +24,13 @@ SIMULATED_TRUTH = "simulated_truth"
 #: photons of the independent power-budget trace made beside the photon pass (±0.1 % on the
 #: captured fraction)
 BUDGET_PHOTONS = 500_000
-#: ``--size demo`` caps (issue 11: 2 M / 4 M with the numpy photon pass; the Dr.Jit pass
-#: affords more photons in the same time — docs/light-source.md "Costs and noise")
-DEMO_PHOTONS = 8_000_000
-DEMO_TRUTH_PHOTONS = 16_000_000
+#: ``--size demo`` caps. 2 M / 4 M with the numpy photon pass; the Dr.Jit pass (1-2× faster
+#: at these counts) affords 4 M photons in about that time; the truth (Mitsuba's ptracer, not
+#: faster) stays at 4 M. The near-field goal (< 3 % at 0.75 m) needs 8 M / 16 M (measured on
+#: flashlight_bellq20: 3.5 %, 2.1 % noise-corrected), which doubles the light scenes' share of
+#: the demo — too much for its ~25 minutes: docs/light-source.md "Costs and noise"
+DEMO_PHOTONS = 4_000_000
+DEMO_TRUTH_PHOTONS = 4_000_000
 
 
 # ---------------------------------------------------------------------------------------------
@@ -347,8 +350,8 @@ def fit(capture, model_dir: Path, progress, rig: dict | None = None) -> dict:
 
 
 def resize(rig: dict, size: str) -> dict:
-    """``full``: as stored. ``demo``: at most :data:`DEMO_PHOTONS` photons (8 M),
-    :data:`DEMO_TRUTH_PHOTONS` ground-truth photons (16 M) and a 512² camera (issue 11: with
+    """``full``: as stored. ``demo``: at most :data:`DEMO_PHOTONS` photons (4 M),
+    :data:`DEMO_TRUTH_PHOTONS` ground-truth photons (4 M) and a 512² camera (issue 11: with
     the Dr.Jit photon pass; 2 M / 4 M before, halved for issue 9). ``test``: M at 64², 1 M photons, 48²
     validation planes with 2 M ground-truth photons, a 256² camera. See README "Scene sizes"."""
     out = copy.deepcopy(rig)
