@@ -5,7 +5,7 @@ VPY    := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat requirements.txt requirements-dev.txt | sha1sum | cut -c1-12)
 OUT    ?= demo-out
 
-.PHONY: setup llvm argyll demo demo-full test test-fast lint format extension bench expectations clean
+.PHONY: setup llvm argyll demo demo-full test test-fast test-blender-4.2 lint format extension bench expectations clean
 
 setup: $(STAMP) llvm argyll
 
@@ -39,6 +39,14 @@ format: $(STAMP)
 
 test: setup lint
 	$(VPY) -m pytest
+
+# The Blender tests against the oldest Blender the extension supports (bpy 4.2.0 as a module,
+# in its own venv: the main one pins bpy 5.0.1). Not part of `make test` (a 400 MB download).
+VENV42 ?= .venv-bpy42
+test-blender-4.2: setup
+	test -x $(VENV42)/bin/python || $(PYTHON) -m venv $(VENV42)
+	$(VENV42)/bin/python -m pip install --quiet bpy==4.2.0 -r requirements.txt pytest==9.2.0
+	$(VENV42)/bin/python -m pytest -p no:cacheprovider tests/test_blender_*.py
 
 extension: setup
 	$(VPY) tools/build_extension.py

@@ -133,10 +133,11 @@ def test_cycles_renders_the_ies_light_with_the_project_c_planes(tmp_path):
         e = e / e.sum()
         errs[flip] = float(np.sqrt(np.mean((img - e) ** 2)) / np.sqrt(np.mean(e**2)))
     print("relative rms against the engine and its mirrors:", json.dumps(errs))
-    # measured 0.56 % (Cycles' cubic interpolation of the table against our bilinear one, and
-    # 16 spp); the nearest other symmetry of the square is 9.5 % off (the mirror about X = Y,
-    # which is what Cycles renders without the swap), the rest 20-39 %
-    assert errs["none"] < 0.02, errs
+    # measured 0.56 % with bpy 5.0.1 and 2.4 % with bpy 4.2.0 (Cycles' cubic interpolation of
+    # the table against our bilinear one, and 16 spp); the nearest other symmetry of the square
+    # is 9.5 % off (the mirror about X = Y, which is what Cycles renders without the swap), the
+    # rest 20-39 %: 3 % keeps both versions and still fails every wrong orientation
+    assert errs["none"] < 0.03, errs
     assert min(v for k, v in errs.items() if k != "none") > 4 * errs["none"], errs
     # the bright side where the project's convention puts it: C = 0 (+x) is world −X
     cols = img.sum(axis=0)
