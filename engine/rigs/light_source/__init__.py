@@ -26,6 +26,7 @@ power in W. The mathematics and the measured accuracy are in ``docs/light-source
 
 from ..contract import RigKind
 from .figures import FIGURE_SPECS, scene_figures
+from .photos import PHOTOS_VERB
 from .presets import PRESETS
 from .schema import SCHEMA
 from .stages import calibration, check_rig, fit, plan_frames, resize, simulate_frame
@@ -41,6 +42,7 @@ KIND = RigKind(
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
     presets=PRESETS,
+    verbs=(PHOTOS_VERB,),
 )
 
 __all__ = [

@@ -1,0 +1,226 @@
+"""Photographs a lab would take, rendered from the simulator with a known truth.
+
+What ``photos-to-capture`` (:mod:`.photos`) reads, made so that every step can be checked:
+the Setup-B screen photographed by a camera with Brown–Conrady lens distortion
+(:mod:`engine.distortion`), tilted and rolled against the screen (a general quadrilateral in
+the image), each filter position as an HDR exposure series with shot, read and quantisation
+noise and saturation (:class:`engine.camera.CameraModel`, as the simulator's ``develop``),
+written as 16-bit TIFF; checkerboard photographs through the same camera (a planar pattern:
+ray → board plane → square colour, supersampled, so the rendering is exact up to the
+supersampling); the screen's four corners as a person would click them (the distorted
+projection of M's corners plus a click error). :func:`write_photo_set` writes it all with the
+configuration file and returns the truth.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ... import camera as cm
+from ... import distortion as dz
+
+
+def rolled_camera(rig: dict, roll_deg: float, margin: float = 0.06) -> cm.PinholeCamera:
+    """Setup B's camera (:func:`engine.camera.setup_b_camera`) rolled by ``roll_deg`` about its
+    optical axis, its focal length chosen again so the screen fills the image up to
+    ``margin`` (the screen then appears as a general quadrilateral: tilt and roll)."""
+    base = cm.setup_b_camera(rig)
+    a = math.radians(roll_deg)
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1.0]])
+    R = rz @ base.R
+    s = rig["setup"]
+    d, hw, hh = float(s["distance_mm"]), 0.5 * s["width_mm"], 0.5 * s["height_mm"]
+    corners = np.array([[sx * hw, sy * hh, d] for sx in (-1, 1) for sy in (-1, 1)])
+    pc = (corners - base.position) @ R.T
+    w, h = base.width, base.height
+    f = min(
+        (0.5 - margin) * w / np.max(np.abs(pc[:, 0] / pc[:, 2])),
+        (0.5 - margin) * h / np.max(np.abs(pc[:, 1] / pc[:, 2])),
+    )
+    K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
+    return cm.PinholeCamera(K, R, base.position.copy(), w, h)
+
+
+def _subpixels(cam, q: int) -> np.ndarray:
+    off = (np.arange(q) + 0.5) / q
+    cols = (np.arange(cam.width)[:, None] + off[None, :]).ravel()
+    rows = (np.arange(cam.height)[:, None] + off[None, :]).ravel()
+    cc, rr = np.meshgrid(cols, rows)
+    return np.stack([cc, rr], axis=-1)  # (H q, W q, 2)
+
+
+def _box(img: np.ndarray, q: int) -> np.ndarray:
+    h, w = img.shape[0] // q, img.shape[1] // q
+    return img.reshape(h, q, w, q, *img.shape[2:]).mean(axis=(1, 3))
+
+
+def screen_lookup(plane, cam, dist, supersample: int = 2) -> tuple[np.ndarray, ...]:
+    """Where the rays of ``supersample²`` points per pixel of the distorted camera meet M:
+    fractional M pixel indices (i along s, j along t) and whether they meet it in front."""
+    origin, dirs = dz.rays(cam, dist, _subpixels(cam, supersample))
+    tz = (plane.distance - origin[2]) / np.where(np.abs(dirs[..., 2]) > 1e-12, dirs[..., 2], 1e-12)
+    hit = origin + tz[..., None] * dirs
+    ds, dt = plane.pixel_size
+    fi = (hit[..., 0] - plane.extent[0]) / ds - 0.5
+    fj = (hit[..., 1] - plane.extent[2]) / dt - 0.5
+    return fi, fj, tz > 0
+
+
+def screen_photo(e_on_m, albedo: float, lookup: tuple, supersample: int = 2) -> np.ndarray:
+    """Radiance (H, W, 3) of the Lambertian screen at M (``ρE/π``, E bilinear between M's pixel
+    centres) through the distorted lens (``lookup`` from :func:`screen_lookup` with the same
+    ``supersample``), averaged over the ``supersample²`` rays of each pixel."""
+    fi, fj, ok = lookup
+    e = cm._bilinear(np.asarray(e_on_m, float), fi, fj) * ok[..., None]
+    return _box(float(albedo) / math.pi * e, supersample)
+
+
+def checkerboard_photo(
+    cam, dist, R_board, t_board, inner, square_mm, supersample: int = 3
+) -> np.ndarray:
+    """Reflectance (H, W) of a checkerboard (``inner`` = (columns, rows) of inner corners, the
+    first inner corner at the board's origin, its x along the columns) at pose ``R_board``
+    (board → camera rotation), ``t_board`` (its origin in the camera frame, mm), seen by a
+    camera at the origin with ``cam.K`` and lens ``dist``. White 0.85, black 0.06, a white
+    margin of one square around the squares, a 0.25 grey background."""
+    c0 = cm.PinholeCamera(cam.K, np.eye(3), np.zeros(3), cam.width, cam.height)
+    _, d = dz.rays(c0, dist, _subpixels(cam, supersample))
+    n = np.asarray(R_board, float)[:, 2]
+    t = np.asarray(t_board, float)
+    lam = (n @ t) / np.where(np.abs(d @ n) > 1e-12, d @ n, 1e-12)
+    local = (lam[..., None] * d - t) @ np.asarray(R_board, float)
+    a, b = local[..., 0] / square_mm, local[..., 1] / square_mm
+    cols, rows = inner
+    on_squares = (a >= -1) & (a < cols) & (b >= -1) & (b < rows)
+    on_board = (a >= -2) & (a < cols + 1) & (b >= -2) & (b < rows + 1) & (lam > 0)
+    dark = ((np.floor(a) + np.floor(b)) % 2 == 0) & on_squares
+    refl = np.where(on_board, np.where(dark, 0.06, 0.85), 0.25)
+    return _box(refl, supersample)
+
+
+def board_poses(cam, inner, square_mm, count: int, rng) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``count`` board poses filling about half the image, tilted up to ±35° about two axes."""
+    cols, rows = inner
+    width = (cols + 3) * square_mm
+    z = cam.K[0, 0] * width / (0.55 * cam.width)
+    poses = []
+    for _ in range(count):
+        ax, ay = np.radians(rng.uniform(-35, 35, 2))
+        gz = math.radians(rng.uniform(-20, 20))
+        rx = np.array(
+            [[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]]
+        )
+        ry = np.array(
+            [[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]]
+        )
+        rz = np.array(
+            [[math.cos(gz), -math.sin(gz), 0], [math.sin(gz), math.cos(gz), 0], [0, 0, 1]]
+        )
+        R = rx @ ry @ rz
+        centre = np.array([(cols - 1) * square_mm / 2, (rows - 1) * square_mm / 2, 0.0])
+        shift = rng.uniform(-0.15, 0.15, 2) * np.array([cam.width, cam.height]) / cam.K[0, 0] * z
+        C = np.array([shift[0], shift[1], z])
+        poses.append((R, C - R @ centre))
+    return poses
+
+
+def write_photo_set(
+    rig: dict,
+    frames: dict[str, np.ndarray],
+    out_dir: str | Path,
+    dist,
+    rng: np.random.Generator,
+    *,
+    roll_deg: float = 8.0,
+    boards: int = 8,
+    inner: tuple[int, int] = (9, 6),
+    square_mm: float = 20.0,
+    click_noise_px: float = 0.3,
+) -> dict:
+    """Render and write the photographs of ``frames`` (frame id → irradiance on M, (ns, nt, 3)
+    W/m²) and ``boards`` checkerboard photographs, plus ``photos.toml``; returns the truth:
+    the camera, the lens, the clicked and the true corners, the radiance scale."""
+    from ..gonio_brdf.images import write_tiff16
+    from .stages import make_plane
+
+    out = Path(out_dir)
+    (out / "photos").mkdir(parents=True, exist_ok=True)
+    (out / "calib").mkdir(parents=True, exist_ok=True)
+    plane = make_plane(rig)
+    cam = rolled_camera(rig, roll_deg)
+    c = rig["camera"]
+    model = cm.CameraModel(c["full_well_e"], c["read_noise_e"], c["bit_depth"])
+    to16 = 65535.0 / model.dn_max
+    albedo = rig["setup"]["screen_albedo"]
+    lookup = screen_lookup(plane, cam, dist)
+    radiance = {fid: screen_photo(e, albedo, lookup) for fid, e in frames.items()}
+    # as the simulator's develop(): signal in e⁻/s = radiance; the shortest exposure puts the
+    # brightest pixel of all the photographs at 80 % of full well, each next one 4x longer
+    peak = max(float(np.max(r)) for r in radiance.values())
+    times = [0.8 * c["full_well_e"] / peak * 4.0**k for k in range(c["exposures"])]
+    for fid, img in radiance.items():
+        for k, dn in enumerate(model.hdr_series(img, times, rng)):
+            write_tiff16(out / "photos" / f"{fid}_{k}.tiff", np.round(dn * to16))
+    for k, (R, t) in enumerate(board_poses(cam, inner, square_mm, boards, rng)):
+        refl = checkerboard_photo(cam, dist, R, t, inner, square_mm)
+        dn = np.clip(refl * 50000 + rng.normal(0, 200, refl.shape), 0, 65535)
+        write_tiff16(out / "calib" / f"board_{k:02d}.tiff", np.round(dn))
+    s = rig["setup"]
+    hw, hh, d = 0.5 * s["width_mm"], 0.5 * s["height_mm"], s["distance_mm"]
+    corners_mm = np.array([[-hw, -hh], [hw, -hh], [hw, hh], [-hw, hh]])
+    true_px, _ = dz.project(cam, dist, np.c_[corners_mm, np.full(4, d)])
+    clicked = true_px + rng.normal(0, click_noise_px, true_px.shape)
+    f, lum = rig["filter"], rig["luminaire"]
+    pts = ", ".join(f"[{x:.3f}, {y:.3f}]" for x, y in clicked)
+    toml = f"""# photos-to-capture configuration written by photo_sim.write_photo_set
+name = "{rig["name"]} (from photographs)"
+
+[photos]
+pattern = "photos/filter_{{m:02d}}_{{n:02d}}_{{part}}_{{k}}.tiff"
+exposure_times_s = [{", ".join(repr(t) for t in times)}]
+
+[hdr]
+response = "linear"
+# the simulated camera: signal in e-/s = radiance, full scale = full well
+radiance_scale = {float(c["full_well_e"])!r}
+
+[calibration]
+checkerboards = "calib/board_*.tiff"
+inner_corners = [{inner[0]}, {inner[1]}]
+square_mm = {float(square_mm)!r}
+
+[screen]
+# M's corners (s_min, t_min), (s_max, t_min), (s_max, t_max), (s_min, t_max) as clicked
+points_px = [{pts}]
+albedo = {float(albedo)!r}
+
+[filter]
+basis = "{f["basis"]}"
+width_mm = {float(f["width_mm"])!r}
+views_u = {f["views_u"]}
+views_v = {f["views_v"]}
+resolution = {f["resolution"]}
+
+[setup]
+distance_mm = {float(s["distance_mm"])!r}
+width_mm = {float(s["width_mm"])!r}
+height_mm = {float(s["height_mm"])!r}
+
+[luminaire]
+distance_mm = {float(lum["distance_mm"])!r}
+offset_x_mm = {float(lum["offset_x_mm"])!r}
+offset_y_mm = {float(lum["offset_y_mm"])!r}
+"""
+    (out / "photos.toml").write_text(toml, encoding="utf-8")
+    return {
+        "config": out / "photos.toml",
+        "camera": cam,
+        "distortion": dz.as_coefficients(dist),
+        "clicked_px": clicked,
+        "true_corners_px": true_px,
+        "times_s": times,
+        "radiance_scale": float(c["full_well_e"]),
+    }
