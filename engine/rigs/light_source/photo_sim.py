@@ -79,7 +79,7 @@ def screen_photo(e_on_m, albedo: float, lookup: tuple, supersample: int = 2) -> 
 
 
 def checkerboard_photo(
-    cam, dist, R_board, t_board, inner, square_mm, supersample: int = 3
+    cam, dist, R_board, t_board, inner, square_mm, supersample: int = 2
 ) -> np.ndarray:
     """Reflectance (H, W) of a checkerboard (``inner`` = (columns, rows) of inner corners, the
     first inner corner at the board's origin, its x along the columns) at pose ``R_board``
@@ -102,10 +102,10 @@ def checkerboard_photo(
 
 
 def board_poses(cam, inner, square_mm, count: int, rng) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``count`` board poses filling about half the image, tilted up to ±35° about two axes."""
+    """``count`` board poses filling about 45 % of the image width, spread over it, tilted up to ±35° about two axes."""
     cols, rows = inner
     width = (cols + 3) * square_mm
-    z = cam.K[0, 0] * width / (0.55 * cam.width)
+    z = cam.K[0, 0] * width / (0.45 * cam.width)
     poses = []
     for _ in range(count):
         ax, ay = np.radians(rng.uniform(-35, 35, 2))
@@ -121,7 +121,7 @@ def board_poses(cam, inner, square_mm, count: int, rng) -> list[tuple[np.ndarray
         )
         R = rx @ ry @ rz
         centre = np.array([(cols - 1) * square_mm / 2, (rows - 1) * square_mm / 2, 0.0])
-        shift = rng.uniform(-0.15, 0.15, 2) * np.array([cam.width, cam.height]) / cam.K[0, 0] * z
+        shift = rng.uniform(-0.22, 0.22, 2) * np.array([cam.width, cam.height]) / cam.K[0, 0] * z
         C = np.array([shift[0], shift[1], z])
         poses.append((R, C - R @ centre))
     return poses
@@ -143,8 +143,14 @@ def write_photo_set(
     """Render and write the photographs of ``frames`` (frame id → irradiance on M, (ns, nt, 3)
     W/m²) and ``boards`` checkerboard photographs, plus ``photos.toml``; returns the truth:
     the camera, the lens, the clicked and the true corners, the radiance scale."""
-    from ..gonio_brdf.images import write_tiff16
+    import tifffile
+
     from .stages import make_plane
+
+    def write_tiff16(path, dn):  # uncompressed, as many cameras write them
+        a = np.clip(dn, 0, 65535).astype(np.uint16)
+        kind = "rgb" if a.ndim == 3 else "minisblack"
+        tifffile.imwrite(str(path), a, photometric=kind, metadata=None)
 
     out = Path(out_dir)
     (out / "photos").mkdir(parents=True, exist_ok=True)

@@ -115,8 +115,7 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
     for key in CONFIG_TABLES[1:]:
         if key in data and not isinstance(data[key], dict):
             problems.append(f"{src}: {key} = {data[key]!r}: expected a table [{key}]")
-    if problems:
-        raise BadInput(problems)
+            data[key] = {}
 
     def table(name: str, allowed: tuple[str, ...]) -> dict:
         t = dict(data.get(name, {}))
@@ -449,10 +448,26 @@ def merge_series(
     the longest's (too dark). One float EXR: already linear, divided by its time.
     """
     from ..gonio_brdf import robertson
-    from ..gonio_brdf.hdr_cli import read_series, validity_masks
+    from ..gonio_brdf.hdr_cli import validity_masks
 
-    series = read_series(paths)
+    series, problems = [], []
+    for p in paths:
+        try:
+            series.append(read_photo(p))
+        except BadInput as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise BadInput(problems)
     first = series[0]
+    for im in series[1:]:
+        if (im.shape, im.is_float, im.bit_depth) != (first.shape, first.is_float, first.bit_depth):
+            problems.append(
+                f"{im.path}: {im.shape[1]}×{im.shape[0]}×{im.shape[2]}, {im.bit_depth}-bit, but "
+                f"{first.path} is {first.shape[1]}×{first.shape[0]}×{first.shape[2]}, "
+                f"{first.bit_depth}-bit: the exposures of a series must match"
+            )
+    if problems:
+        raise BadInput(problems)
     if first.is_float:
         if len(series) != 1:
             raise BadInput(

@@ -1,0 +1,272 @@
+"""photos-to-capture: a lab's photographs → a light-source capture folder (docs/light-source.md,
+"From photographs"): the Brown–Conrady lens model against OpenCV, camera RAW (a DNG written
+by hand to the standard's layout), the configuration's messages, and the whole path end to
+end on photographs the simulator renders with lens distortion and a tilted, rolled camera."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from engine import distortion as dz
+from engine.errors import BadInput
+from engine.rigs.light_source import photos
+from tests.conftest import run_cli
+
+LENS = [-0.12, 0.03, 0.001, -0.0015, 0.0]  # a moderate barrel lens (k1, k2, p1, p2, k3)
+
+
+def test_brown_conrady_matches_opencv_and_inverts():
+    cv2 = pytest.importorskip("cv2")
+    rng = np.random.default_rng(1)
+    K = np.array([[300.0, 0, 200.5], [0, 310.0, 150.5], [0, 0, 1]])
+    pts = np.c_[rng.uniform(-0.5, 0.5, (200, 2)), np.ones(200)] * rng.uniform(500, 900, (200, 1))
+    cv_px, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), dz.k_to_opencv(K), np.array(LENS))
+    ours = dz.distort_pixels(K, LENS, pts[:, :2] / pts[:, 2:] @ K[:2, :2].T + K[:2, 2])
+    # OpenCV's centre of pixel 0 is 0.0, ours 0.5: the same model up to that offset
+    assert np.max(np.abs(ours - (cv_px.reshape(-1, 2) + 0.5))) < 1e-9
+    back = dz.undistort_pixels(K, LENS, ours)
+    assert np.max(np.abs(back - (pts[:, :2] / pts[:, 2:] @ K[:2, :2].T + K[:2, 2]))) < 1e-9
+
+
+# --- camera RAW: a DNG as cameras and Adobe's converter write it ------------------------------
+
+DNG_TAGS = [
+    (50706, "B", 4, (1, 4, 0, 0), True),  # DNGVersion
+    (50707, "B", 4, (1, 1, 0, 0), True),  # DNGBackwardVersion
+    (50708, "s", 0, "Lab Cam 1", True),  # UniqueCameraModel
+    (50721, "2i", 9, (1, 1, 0, 1, 0, 1, 0, 1, 1, 1, 0, 1, 0, 1, 0, 1, 1, 1), True),  # ColorMatrix1
+    (50778, "H", 1, (21,), True),  # CalibrationIlluminant1 = D65
+    (50728, "2I", 3, (1, 2, 1, 1, 1, 2), True),  # AsShotNeutral (white balance, not applied)
+    (271, "s", 0, "LabMake", True),
+    (272, "s", 0, "Lab Cam 1", True),
+]
+
+
+def write_dng(path: Path, rgb: tuple[float, float, float], black: int, white: int) -> None:
+    """A big-endian DNG: an 8-bit RGB preview in IFD 0, the 12-bit RGGB Bayer mosaic in its
+    SubIFD (NewSubfileType 0, CFA tags, BlackLevel, WhiteLevel), strips of 7 rows."""
+    tifffile = pytest.importorskip("tifffile")
+    h, w = 40, 60
+    cfa = np.empty((h, w))
+    cfa[0::2, 0::2], cfa[0::2, 1::2], cfa[1::2, 0::2], cfa[1::2, 1::2] = (
+        rgb[0],
+        rgb[1],
+        rgb[1],
+        rgb[2],
+    )
+    mosaic = np.round(black + (white - black) * cfa).astype(np.uint16)
+    raw_tags = [
+        (33421, "H", 2, (2, 2), True),  # CFARepeatPatternDim
+        (33422, "B", 4, (0, 1, 1, 2), True),  # CFAPattern: R G / G B
+        (50714, "H", 1, (black,), True),  # BlackLevel
+        (50717, "H", 1, (white,), True),  # WhiteLevel
+    ]
+    with tifffile.TiffWriter(str(path), byteorder=">") as tw:
+        preview = np.zeros((10, 15, 3), np.uint8)
+        tw.write(preview, photometric="rgb", subfiletype=1, subifds=1, extratags=DNG_TAGS)
+        tw.write(mosaic, photometric=32803, subfiletype=0, extratags=raw_tags, rowsperstrip=7)
+
+
+def test_raw_dng_is_read_linear_and_merged(tmp_path):
+    pytest.importorskip("rawpy")
+    black, white = 256, 4095
+    scene = np.array([0.5, 0.25, 0.125])  # fraction of full scale per second
+    times = [0.25, 1.0]
+    paths = []
+    for k, t in enumerate(times):
+        write_dng(tmp_path / f"shot_{k}.dng", tuple(np.minimum(scene * t * 2.5, 1.0)), black, white)
+        paths.append(tmp_path / f"shot_{k}.dng")
+    im = photos.read_raw(paths[0])
+    assert im.codes.shape == (40, 60, 3) and im.max_value == 65535
+    # black subtracted, scaled to the white level, no white balance, no auto brightening:
+    # exact up to the 12-bit rounding of the mosaic (half a code of 3839 = 1.3e-4)
+    inner = im.codes[4:-4, 4:-4].reshape(-1, 3).astype(float) / 65535
+    assert np.max(np.abs(inner - scene * 0.25 * 2.5)) < 2e-4
+    cfg = SimpleNamespace(saturation=0.98, dark=0.002, response="linear", black_level=0.0)
+    rad, info = photos.merge_series(paths, times, cfg)
+    # the second shot saturates red (1.25 of full scale, clipped): the merge drops that shot
+    # for the whole pixel (the validity rule on the largest channel) and keeps the first
+    # (LibRaw's bilinear demosaic leaves a 2-pixel frame whose values are not the scene's)
+    assert info["saturated_px"] == 0
+    got = rad[4:-4, 4:-4].reshape(-1, 3)
+    assert np.max(np.abs(got / (scene * 2.5) - 1)) < 2e-3  # the 12-bit rounding at 0.08 of scale
+
+
+def test_raw_without_rawpy_says_what_to_install(tmp_path, monkeypatch):
+    p = tmp_path / "x.dng"
+    p.write_bytes(b"II*\x00")
+    monkeypatch.setitem(sys.modules, "rawpy", None)
+    with pytest.raises(BadInput, match=r"x\.dng: a camera RAW file needs the 'rawpy' package"):
+        photos.read_raw(p)
+
+
+# --- the configuration -------------------------------------------------------------------------
+
+
+def test_bad_configuration_lists_every_problem(tmp_path):
+    cfg = tmp_path / "photos.toml"
+    cfg.write_text(
+        """
+name = "lab"
+colour = 3
+[photos]
+pattern = "photos/a.tiff"
+exposure_times_s = [0.1, 0.05]
+[hdr]
+response = "gamma"
+saturation = 1.5
+[calibration]
+checkerboards = "calib/*.tiff"
+inner_corners = [9]
+square_mm = -1
+[screen]
+points_px = [[0, 0], [1, 1], [2, 2]]
+pixel_origin = "middle"
+[filter]
+views_u = 0
+[setup]
+distance_mm = 750
+[luminaire]
+distance_mm = 5
+diameter_mm = "big"
+""",
+        encoding="utf-8",
+    )
+    with pytest.raises(BadInput) as exc:
+        photos.load_config(cfg)
+    text = str(exc.value)
+    for piece in (
+        "colour: unknown key",
+        "photos.pattern = 'photos/a.tiff'",
+        "photos.exposure_times_s = [0.1, 0.05]: expected strictly increasing",
+        "hdr.response = 'gamma': allowed: linear, recover",
+        "hdr.saturation = 1.5",
+        "calibration.checkerboards: 'calib/*.tiff' matches no file",
+        "calibration.inner_corners = [9]",
+        "calibration.square_mm = -1",
+        "screen.points_px = [[0, 0], [1, 1], [2, 2]]: expected a list of at least 4",
+        "screen.pixel_origin = 'middle'",
+        "[filter] views_u = 0",
+        "luminaire.diameter_mm = 'big'",
+    ):
+        assert piece in text, piece
+    assert all(line.startswith(str(cfg)) for line in exc.value.problems)
+    # the command: exit 2, one line per problem, no traceback, nothing written
+    out = tmp_path / "capture"
+    r = run_cli("photos-to-capture", str(cfg), "--out", str(out), timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "error: " + str(cfg) + ": hdr.response" in r.stderr
+    assert not out.exists()
+
+
+# --- end to end --------------------------------------------------------------------------------
+
+
+def _rig():
+    from engine.rigfile import validate_rig
+
+    # the camera 1 m from M's centre, 45° off its normal, rolled 8° (photo_sim): the 0.8 m
+    # screen is a general quadrilateral filling a 400 × 300 image through a barrel lens
+    return validate_rig(
+        {
+            "schema": 1,
+            "kind": "light_source",
+            "name": "photos end to end",
+            "seed": 3,
+            "luminaire": {"preset": "flashlight", "distance_mm": 5.0},
+            "setup": {"type": "B", "distance_mm": 750.0, "width_mm": 800.0, "height_mm": 800.0},
+            "filter": {
+                "basis": "bellq",
+                "width_mm": 30.0,
+                "views_u": 3,
+                "views_v": 3,
+                "resolution": 32,
+            },
+            "camera": {
+                "width_px": 400,
+                "height_px": 300,
+                "exposures": 3,
+                "height_mm": 1000.0,
+                "tilt_deg": 45.0,
+            },
+            "simulation": {"photons": 300_000},
+        }
+    )
+
+
+def test_photographs_to_capture_end_to_end(tmp_path):
+    from engine import api
+    from engine.capture import Capture
+    from engine.progress import null_progress
+    from engine.rigs.light_source import photo_sim, stages
+    from engine.rigs.light_source.reconstruction import LightField, load_light_field
+
+    rig = _rig()
+    result = stages._photon_pass(rig, Path.cwd(), null_progress(), None)
+    frames = {f["id"]: stages._frame_image(result, f) for f in stages.plan_frames(rig)}
+    truth = photo_sim.write_photo_set(
+        rig, frames, tmp_path / "lab", LENS, np.random.default_rng(5), boards=6
+    )
+    r = run_cli(
+        "photos-to-capture", str(truth["config"]), "--out", str(tmp_path / "cap"), timeout=300
+    )
+    assert r.returncode == 0, r.stderr
+    cap = Capture.open(tmp_path / "cap")
+    assert cap.complete and "simulated_truth" not in cap.index["calibration"]
+    cal = json.loads((tmp_path / "cap" / "calibration.json").read_text())
+
+    # the calibration against the truth
+    cam = truth["camera"]
+    K, lens = np.asarray(cal["camera_matrix"]), np.asarray(cal["distortion"])
+    # tolerances: about 2x the worst of seeds 5-8 of the photographs' noise and board poses
+    # (docs/light-source.md, "From photographs")
+    assert cal["reprojection_rms_px"] < 0.15  # measured 0.04-0.07 px
+    assert abs(K[0, 0] / cam.K[0, 0] - 1) < 0.01  # measured +0.09 … +0.46 %
+    assert np.max(np.abs(K[:2, 2] - cam.K[:2, 2])) < 1.5  # measured ≤ 0.69 px
+    # where the rectification looks for M's pixels, fitted calibration vs truth
+    plane = stages.make_plane(rig)
+    ss, tt = np.meshgrid(plane.s_centres, plane.t_centres, indexing="ij")
+    st = np.stack([ss, tt], axis=-1)
+    true_px, _ = dz.project(cam, LENS, np.concatenate([st, np.full((*ss.shape, 1), 750.0)], -1))
+    H = np.asarray(cap.index["calibration"]["screen"]["homography_mm_to_ideal_px"])
+    fit_px = dz.distort_pixels(K, lens, photos.apply_homography(H, st))
+    err = np.linalg.norm(fit_px - true_px, axis=-1)
+    # the calibration's and the 0.3 px click error together, in camera pixels (~2.3 mm on M)
+    assert float(np.sqrt(np.mean(err**2))) < 1.0  # measured 0.21-0.47 px
+    assert float(err.max()) < 2.0  # measured 0.53-0.88 px
+    clicked = np.asarray(cap.index["calibration"]["screen"]["points_px"])
+    cfg_points_mm = np.asarray(cap.index["calibration"]["screen"]["points_mm"])
+
+    # the models: from the photographs, from the simulator's own rectified frames, and the
+    # exact one from the photon pass's noise-free frames, compared on a plane 1.5 m from S
+    api.simulate(rig, tmp_path / "sim")
+    api.fit(tmp_path / "cap", tmp_path / "model_photos")
+    api.fit(tmp_path / "sim", tmp_path / "model_sim")
+    lp = load_light_field(tmp_path / "model_photos" / "light_field.npz")
+    ls = load_light_field(tmp_path / "model_sim" / "light_field.npz")
+    lt = LightField.from_measurements(stages.make_grid(rig), plane, result["raw"])
+    x = np.linspace(-800, 800, 48)
+    e = {
+        k: f.irradiance_parallel(1500.0, x, x).mean(-1)
+        for k, f in zip("pst", (lp, ls, lt), strict=True)
+    }
+
+    def rel(a, b):
+        return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(b**2)))
+
+    photo_vs_sim, photo_err, sim_err = rel(e["p"], e["s"]), rel(e["p"], e["t"]), rel(e["s"], e["t"])
+    assert photo_vs_sim < 0.025  # measured 0.59-1.07 %
+    assert photo_err < 1.25 * sim_err  # measured 2.70-2.84 % against 2.63 %
+    assert abs(float(lp.total_power().mean() / ls.total_power().mean()) - 1) < 0.015  # ≤ 0.44 %
+
+    # the lens matters: the homography alone (the clicked corners taken as ideal, no lens)
+    plain = photos.apply_homography(photos.homography(cfg_points_mm, clicked), st)
+    err_plain = np.linalg.norm(plain - true_px, axis=-1)
+    # misplaces M's pixels by 1.83 px RMS, 3.9x the 0.47 px with the lens (seed 5)
+    assert np.sqrt(np.mean(err_plain**2)) > 3 * np.sqrt(np.mean(err**2))
