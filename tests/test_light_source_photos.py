@@ -15,10 +15,10 @@ import pytest
 
 from engine import distortion as dz
 from engine.errors import BadInput
-from engine.rigs.light_source import photos
+from engine.rigs.light_source import photo_sim, photos
 from tests.conftest import run_cli
 
-LENS = [-0.12, 0.03, 0.001, -0.0015, 0.0]  # a moderate barrel lens (k1, k2, p1, p2, k3)
+LENS = photo_sim.EXAMPLE_LENS  # a moderate barrel lens (k1, k2, p1, p2, k3)
 
 
 def test_brown_conrady_matches_opencv_and_inverts():
@@ -168,46 +168,14 @@ diameter_mm = "big"
 # --- end to end --------------------------------------------------------------------------------
 
 
-def _rig():
-    from engine.rigfile import validate_rig
-
-    # the camera 1 m from M's centre, 45° off its normal, rolled 8° (photo_sim): the 0.8 m
-    # screen is a general quadrilateral filling a 400 × 300 image through a barrel lens
-    return validate_rig(
-        {
-            "schema": 1,
-            "kind": "light_source",
-            "name": "photos end to end",
-            "seed": 3,
-            "luminaire": {"preset": "flashlight", "distance_mm": 5.0},
-            "setup": {"type": "B", "distance_mm": 750.0, "width_mm": 800.0, "height_mm": 800.0},
-            "filter": {
-                "basis": "bellq",
-                "width_mm": 30.0,
-                "views_u": 3,
-                "views_v": 3,
-                "resolution": 32,
-            },
-            "camera": {
-                "width_px": 400,
-                "height_px": 300,
-                "exposures": 3,
-                "height_mm": 1000.0,
-                "tilt_deg": 45.0,
-            },
-            "simulation": {"photons": 300_000},
-        }
-    )
-
-
 def test_photographs_to_capture_end_to_end(tmp_path):
     from engine import api
     from engine.capture import Capture
     from engine.progress import null_progress
-    from engine.rigs.light_source import photo_sim, stages
+    from engine.rigs.light_source import stages
     from engine.rigs.light_source.reconstruction import LightField, load_light_field
 
-    rig = _rig()
+    rig = photo_sim.example_rig()
     result = stages._photon_pass(rig, Path.cwd(), null_progress(), None)
     frames = {f["id"]: stages._frame_image(result, f) for f in stages.plan_frames(rig)}
     truth = photo_sim.write_photo_set(

@@ -22,6 +22,42 @@ import numpy as np
 from ... import camera as cm
 from ... import distortion as dz
 
+#: the barrel lens of the end-to-end test (k1, k2, p1, p2, k3)
+EXAMPLE_LENS = (-0.12, 0.03, 0.001, -0.0015, 0.0)
+
+
+def example_rig() -> dict:
+    """The small rig of the end-to-end test and the benchmark (docs, "From photographs")."""
+    from ...rigfile import validate_rig
+
+    # the camera 1 m from M's centre, 45° off its normal, rolled 8° (photo_sim): the 0.8 m
+    # screen is a general quadrilateral filling a 400 × 300 image through a barrel lens
+    return validate_rig(
+        {
+            "schema": 1,
+            "kind": "light_source",
+            "name": "photos end to end",
+            "seed": 3,
+            "luminaire": {"preset": "flashlight", "distance_mm": 5.0},
+            "setup": {"type": "B", "distance_mm": 750.0, "width_mm": 800.0, "height_mm": 800.0},
+            "filter": {
+                "basis": "bellq",
+                "width_mm": 30.0,
+                "views_u": 3,
+                "views_v": 3,
+                "resolution": 32,
+            },
+            "camera": {
+                "width_px": 400,
+                "height_px": 300,
+                "exposures": 3,
+                "height_mm": 1000.0,
+                "tilt_deg": 45.0,
+            },
+            "simulation": {"photons": 300_000},
+        }
+    )
+
 
 def rolled_camera(rig: dict, roll_deg: float, margin: float = 0.06) -> cm.PinholeCamera:
     """Setup B's camera (:func:`engine.camera.setup_b_camera`) rolled by ``roll_deg`` about its
