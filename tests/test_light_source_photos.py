@@ -165,6 +165,43 @@ diameter_mm = "big"
     assert not out.exists()
 
 
+def test_missing_photographs_are_listed_before_anything_is_written(tmp_path):
+    cfg = tmp_path / "photos.toml"
+    cfg.write_text(
+        """
+[photos]
+pattern = "shots/f{m}{n}_{part}_{k}.tif"
+exposure_times_s = [0.01, 0.04]
+[photos.times_by_frame]
+filter_00_00_raw = [0.02, 0.08, 0.32]
+[calibration]
+camera_matrix = [[800, 0, 320], [0, 800, 240], [0, 0, 1]]
+distortion = [-0.1, 0.01]
+[screen]
+points_px = [[500, 400], [140, 400], [150, 80], [490, 90]]
+[filter]
+basis = "bspline"
+views_u = 2
+views_v = 2
+[setup]
+distance_mm = 750
+[luminaire]
+distance_mm = 5
+""",
+        encoding="utf-8",
+    )
+    conf = photos.load_config(cfg)
+    assert conf.times["filter_00_00_raw"] == [0.02, 0.08, 0.32]
+    assert conf.times["filter_01_01_raw"] == [0.01, 0.04]
+    assert list(conf.distortion) == [-0.1, 0.01, 0, 0, 0]
+    with pytest.raises(BadInput) as exc:
+        photos.photos_to_capture(cfg, tmp_path / "capture")
+    # 3 + 3 × 2 photographs, each named, nothing written
+    assert len(exc.value.problems) == 9
+    assert str(tmp_path / "shots" / "f00_raw_2.tif") in str(exc.value)
+    assert not (tmp_path / "capture").exists()
+
+
 # --- end to end --------------------------------------------------------------------------------
 
 
@@ -238,3 +275,16 @@ def test_photographs_to_capture_end_to_end(tmp_path):
     err_plain = np.linalg.norm(plain - true_px, axis=-1)
     # misplaces M's pixels by 1.83 px RMS, 3.9x the 0.47 px with the lens (seed 5)
     assert np.sqrt(np.mean(err_plain**2)) > 3 * np.sqrt(np.mean(err**2))
+
+    # the calibration written beside the capture, given back for the next conversion: the
+    # same frames, bit for bit
+    text = truth["config"].read_text(encoding="utf-8")
+    start, end = text.index("[calibration]"), text.index("[screen]")
+    again = truth["config"].with_name("again.toml")
+    again.write_text(
+        text[:start] + '[calibration]\nfile = "../cap/calibration.json"\n\n' + text[end:]
+    )
+    photos.photos_to_capture(again, tmp_path / "cap2")
+    cap2 = Capture.open(tmp_path / "cap2")
+    assert cap2.index["calibration"]["camera_calibration"]["camera_matrix"] == cal["camera_matrix"]
+    np.testing.assert_array_equal(stages.read_frames(cap2, rig), stages.read_frames(cap, rig))
