@@ -128,6 +128,7 @@ square_mm = -1
 [screen]
 points_px = [[0, 0], [1, 1], [2, 2]]
 pixel_origin = "middle"
+albedo = 2
 [filter]
 views_u = 0
 [setup]
@@ -152,6 +153,7 @@ diameter_mm = "big"
         "calibration.square_mm = -1",
         "screen.points_px = [[0, 0], [1, 1], [2, 2]]: expected a list of at least 4",
         "screen.pixel_origin = 'middle'",
+        "screen.albedo = 2: expected the screen's reflectance in [0.01, 1]",
         "[filter] views_u = 0",
         "luminaire.diameter_mm = 'big'",
     ):

@@ -145,6 +145,12 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
     for need, tab in (("distance_mm", "luminaire"), ("distance_mm", "setup")):
         if need not in (lum if tab == "luminaire" else setup):
             problems.append(f"{src}: {tab}.{need}: missing required key (mm)")
+    albedo = screen.get("albedo", 0.9)
+    if not (_num(albedo) and 0.01 <= albedo <= 1):
+        problems.append(
+            f"{src}: screen.albedo = {albedo!r}: expected the screen's reflectance in [0.01, 1]"
+        )
+        albedo = 0.9
     rig = None
     try:
         rig = validate_rig(
@@ -153,7 +159,7 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
                 "kind": "light_source",
                 "name": data.get("name", path.stem),
                 "luminaire": lum,
-                "setup": {**setup, "type": "B", "screen_albedo": screen.get("albedo", 0.9)},
+                "setup": {**setup, "type": "B", "screen_albedo": albedo},
                 "filter": filt,
             },
             source=src,
