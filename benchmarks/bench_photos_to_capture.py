@@ -3,19 +3,20 @@ photographs").
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_photos_to_capture.py [--seeds 5,6,7,8] [--out DIR]
+    .venv/bin/python benchmarks/bench_photos_to_capture.py [--seeds 5,6,7,8,9,10] [--out DIR]
 
 For each seed of the photographs (noise, board poses, click errors; the photon pass is the
-same): renders the rig of ``photo_sim.example_rig`` (the end-to-end test's: flashlight, bellq 30 mm,
-3 × 3 views, M 0.8 m at 32², camera 400 × 300 at 1 m, 45° tilt, 8° roll, a barrel lens
-k1 = −0.12, k2 = 0.03, p1 = 0.001, p2 = −0.0015; six checkerboard photographs; corners clicked
-with 0.3 px error) with :func:`engine.rigs.light_source.photo_sim.write_photo_set`, runs
+same): renders the rig of ``photo_sim.example_rig`` (the end-to-end test's: flashlight,
+bellq 30 mm, 3 × 3 views, M 0.8 m at 32², camera 400 × 300 at 1 m, 45° tilt, 8° roll, a
+barrel lens k1 = −0.12, k2 = 0.03, p1 = 0.001, p2 = −0.0015, cos⁴ vignetting and a flat
+field; eight checkerboard photographs; corners clicked with 0.3 px error) with :func:`engine.rigs.light_source.photo_sim.write_photo_set`, runs
 ``photos-to-capture``, simulates the same rig's own capture and fits both, and prints: the
 calibration against the truth (focal length, principal point, RMS reprojection error), the
 position error of M's pixel centres in the photograph (fitted calibration + homography vs the
 true projection, camera px), the same with the homography alone (no lens), the models'
 irradiance 1.5 m from S (48², ±0.8 m) from the photographs and from the simulator's frames
-against the exact model of the photon pass's noise-free frames, and their power ratio.
+against the exact model of the photon pass's noise-free frames, the photographs' model without
+the flat field (the screen photographs carry cos⁴ vignetting), and the power ratio.
 """
 
 from __future__ import annotations
@@ -52,7 +53,13 @@ def one(seed: int, out: Path, result: dict, rig: dict) -> dict:
     t0 = time.perf_counter()
     frames = {f["id"]: stages._frame_image(result, f) for f in stages.plan_frames(rig)}
     truth = photo_sim.write_photo_set(
-        rig, frames, out / "lab", photo_sim.EXAMPLE_LENS, np.random.default_rng(seed), boards=6
+        rig,
+        frames,
+        out / "lab",
+        photo_sim.EXAMPLE_LENS,
+        np.random.default_rng(seed),
+        boards=8,
+        vignetting=True,
     )
     t1 = time.perf_counter()
     photos.photos_to_capture(truth["config"], out / "cap")
@@ -81,6 +88,16 @@ def one(seed: int, out: Path, result: dict, rig: dict) -> dict:
     lt = LightField.from_measurements(stages.make_grid(rig), plane, result["raw"])
     x = np.linspace(-800, 800, 48)
     e = [f.irradiance_parallel(1500.0, x, x).mean(-1) for f in (lp, ls, lt)]
+    # the same photographs without the flat field (the calibration given back)
+    text = truth["config"].read_text(encoding="utf-8")
+    a, b = text.index("[calibration]"), text.index("[screen]")
+    no_flat = truth["config"].with_name("no_flat.toml")
+    text = text[:a] + '[calibration]\nfile = "../cap/calibration.json"\n\n' + text[b:]
+    no_flat.write_text(text.replace('flat_field = "flat.tiff"', ""), encoding="utf-8")
+    photos.photos_to_capture(no_flat, out / "cap_no_flat")
+    api.fit(out / "cap_no_flat", out / "model_no_flat")
+    ln = load_light_field(out / "model_no_flat" / "light_field.npz")
+    e_no_flat = ln.irradiance_parallel(1500.0, x, x).mean(-1)
     return {
         "seed": seed,
         "f_rel": K[0, 0] / cam.K[0, 0] - 1,
@@ -90,6 +107,7 @@ def one(seed: int, out: Path, result: dict, rig: dict) -> dict:
         "pos_max_px": float(err.max()),
         "pos_no_lens_rms_px": float(np.sqrt(np.mean(plain**2))),
         "photo_vs_sim": rel(e[0], e[1]),
+        "no_flat_vs_sim": rel(e_no_flat, e[1]),
         "photo_vs_exact": rel(e[0], e[2]),
         "sim_vs_exact": rel(e[1], e[2]),
         "power_ratio": float(lp.total_power().mean() / ls.total_power().mean()),
@@ -100,7 +118,7 @@ def one(seed: int, out: Path, result: dict, rig: dict) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", default="5,6,7,8")
+    ap.add_argument("--seeds", default="5,6,7,8,9,10")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     rig = photo_sim.example_rig()
@@ -108,7 +126,7 @@ def main() -> None:
     base = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_photos_"))
     cols = (
         "seed f_rel c_err_px reproj_px pos_rms_px pos_max_px pos_no_lens_rms_px photo_vs_sim "
-        "photo_vs_exact sim_vs_exact power_ratio render_s convert_s"
+        "no_flat_vs_sim photo_vs_exact sim_vs_exact power_ratio render_s convert_s"
     ).split()
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))

@@ -218,7 +218,7 @@ def test_photographs_to_capture_end_to_end(tmp_path):
     result = stages._photon_pass(rig, Path.cwd(), null_progress(), None)
     frames = {f["id"]: stages._frame_image(result, f) for f in stages.plan_frames(rig)}
     truth = photo_sim.write_photo_set(
-        rig, frames, tmp_path / "lab", LENS, np.random.default_rng(5), boards=6
+        rig, frames, tmp_path / "lab", LENS, np.random.default_rng(5), boards=8, vignetting=True
     )
     r = run_cli(
         "photos-to-capture", str(truth["config"]), "--out", str(tmp_path / "cap"), timeout=300
@@ -231,11 +231,12 @@ def test_photographs_to_capture_end_to_end(tmp_path):
     # the calibration against the truth
     cam = truth["camera"]
     K, lens = np.asarray(cal["camera_matrix"]), np.asarray(cal["distortion"])
-    # tolerances: about 2x the worst of seeds 5-8 of the photographs' noise and board poses
-    # (docs/light-source.md, "From photographs")
-    assert cal["reprojection_rms_px"] < 0.15  # measured 0.04-0.07 px
-    assert abs(K[0, 0] / cam.K[0, 0] - 1) < 0.01  # measured +0.09 … +0.46 %
-    assert np.max(np.abs(K[:2, 2] - cam.K[:2, 2])) < 1.5  # measured ≤ 0.69 px
+    # tolerances: about 2x the worst of seeds 5-10 of the photographs' noise, board poses and
+    # clicks (benchmarks/bench_photos_to_capture.py; docs/light-source.md "From photographs");
+    # this test is seed 5
+    assert cal["reprojection_rms_px"] < 0.2  # measured 0.034-0.090 px (seed 5: 0.061)
+    assert abs(K[0, 0] / cam.K[0, 0] - 1) < 0.025  # measured +0.28 … +1.17 % (seed 5: 0.65 %)
+    assert np.max(np.abs(K[:2, 2] - cam.K[:2, 2])) < 2.0  # measured 0.30-0.90 px (seed 5: 0.50)
     # where the rectification looks for M's pixels, fitted calibration vs truth
     plane = stages.make_plane(rig)
     ss, tt = np.meshgrid(plane.s_centres, plane.t_centres, indexing="ij")
@@ -245,8 +246,8 @@ def test_photographs_to_capture_end_to_end(tmp_path):
     fit_px = dz.distort_pixels(K, lens, photos.apply_homography(H, st))
     err = np.linalg.norm(fit_px - true_px, axis=-1)
     # the calibration's and the 0.3 px click error together, in camera pixels (~2.3 mm on M)
-    assert float(np.sqrt(np.mean(err**2))) < 1.0  # measured 0.21-0.47 px
-    assert float(err.max()) < 2.0  # measured 0.53-0.88 px
+    assert float(np.sqrt(np.mean(err**2))) < 0.8  # measured 0.20-0.37 px (seed 5: 0.20)
+    assert float(err.max()) < 1.5  # measured 0.41-0.85 px (seed 5: 0.46)
     clicked = np.asarray(cap.index["calibration"]["screen"]["points_px"])
     cfg_points_mm = np.asarray(cap.index["calibration"]["screen"]["points_mm"])
 
@@ -268,15 +269,17 @@ def test_photographs_to_capture_end_to_end(tmp_path):
         return float(np.sqrt(np.mean((a - b) ** 2) / np.mean(b**2)))
 
     photo_vs_sim, photo_err, sim_err = rel(e["p"], e["s"]), rel(e["p"], e["t"]), rel(e["s"], e["t"])
-    assert photo_vs_sim < 0.025  # measured 0.59-1.07 %
-    assert photo_err < 1.25 * sim_err  # measured 2.70-2.84 % against 2.63 %
-    assert abs(float(lp.total_power().mean() / ls.total_power().mean()) - 1) < 0.015  # ≤ 0.44 %
+    assert photo_vs_sim < 0.025  # measured 0.62-1.09 % (seed 5: 0.62 %)
+    assert photo_err < 1.3 * sim_err  # measured 2.84-3.00 % against 2.63 %: ≤ 1.14 x
+    # measured 0.2-0.65 % low
+    assert abs(float(lp.total_power().mean() / ls.total_power().mean()) - 1) < 0.015
 
     # the lens matters: the homography alone (the clicked corners taken as ideal, no lens)
     plain = photos.apply_homography(photos.homography(cfg_points_mm, clicked), st)
     err_plain = np.linalg.norm(plain - true_px, axis=-1)
-    # misplaces M's pixels by 1.83 px RMS, 3.9x the 0.47 px with the lens (seed 5)
-    assert np.sqrt(np.mean(err_plain**2)) > 3 * np.sqrt(np.mean(err**2))
+    # misplaces M's pixels by 1.65 px RMS, 8x the 0.20 px with the lens (seed 5; 1.5-1.7 px
+    # over the seeds, ≥ 4.5x)
+    assert np.sqrt(np.mean(err_plain**2)) > 4 * np.sqrt(np.mean(err**2))
 
     # the calibration written beside the capture, given back for the next conversion: the
     # same frames, bit for bit
@@ -290,3 +293,14 @@ def test_photographs_to_capture_end_to_end(tmp_path):
     cap2 = Capture.open(tmp_path / "cap2")
     assert cap2.index["calibration"]["camera_calibration"]["camera_matrix"] == cal["camera_matrix"]
     np.testing.assert_array_equal(stages.read_frames(cap2, rig), stages.read_frames(cap, rig))
+
+    # the flat field matters: without it the cos⁴ fall-off (0.53 at the image corners) stays
+    # in the frames: 4.3 % from the simulator's model (seed 5; 4.3-4.6 % over the seeds, ≥ 4x
+    # the error with it)
+    plain = again.with_name("no_flat.toml")
+    plain.write_text(again.read_text().replace('flat_field = "flat.tiff"', ""))
+    photos.photos_to_capture(plain, tmp_path / "cap3")
+    api.fit(tmp_path / "cap3", tmp_path / "model_no_flat")
+    ln = load_light_field(tmp_path / "model_no_flat" / "light_field.npz")
+    no_flat = rel(ln.irradiance_parallel(1500.0, x, x).mean(-1), e["s"])
+    assert no_flat > 3 * photo_vs_sim

@@ -102,20 +102,27 @@ def screen_lookup(plane, cam, dist, supersample: int = 2) -> tuple[np.ndarray, .
     ds, dt = plane.pixel_size
     fi = (hit[..., 0] - plane.extent[0]) / ds - 0.5
     fj = (hit[..., 1] - plane.extent[2]) / dt - 0.5
-    return fi, fj, tz > 0
+    cos4 = (dirs @ cam.R[2]) ** 4  # natural vignetting: cos⁴ of the angle to the optical axis
+    return fi, fj, tz > 0, cos4
 
 
-def screen_photo(e_on_m, albedo: float, lookup: tuple, supersample: int = 2) -> np.ndarray:
+def screen_photo(
+    e_on_m, albedo: float, lookup: tuple, supersample: int = 2, vignetting: bool = False
+) -> np.ndarray:
     """Radiance (H, W, 3) of the Lambertian screen at M (``ρE/π``, E bilinear between M's pixel
     centres) through the distorted lens (``lookup`` from :func:`screen_lookup` with the same
-    ``supersample``), averaged over the ``supersample²`` rays of each pixel."""
-    fi, fj, ok = lookup
+    ``supersample``), averaged over the ``supersample²`` rays of each pixel; with
+    ``vignetting`` each ray weighed by cos⁴ of its angle to the optical axis (a real lens's
+    natural fall-off, which the flat field removes)."""
+    fi, fj, ok, cos4 = lookup
     e = cm._bilinear(np.asarray(e_on_m, float), fi, fj) * ok[..., None]
+    if vignetting:
+        e = e * cos4[..., None]
     return _box(float(albedo) / math.pi * e, supersample)
 
 
 def checkerboard_photo(
-    cam, dist, R_board, t_board, inner, square_mm, supersample: int = 2
+    cam, dist, R_board, t_board, inner, square_mm, supersample: int = 3
 ) -> np.ndarray:
     """Reflectance (H, W) of a checkerboard (``inner`` = (columns, rows) of inner corners, the
     first inner corner at the board's origin, its x along the columns) at pose ``R_board``
@@ -137,8 +144,12 @@ def checkerboard_photo(
     return _box(refl, supersample)
 
 
+_SPOTS = ((-0.25, -0.22), (0.25, 0.22), (0.25, -0.22), (-0.25, 0.22), (0.0, 0.0))
+
+
 def board_poses(cam, inner, square_mm, count: int, rng) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``count`` board poses filling about 45 % of the image width, spread over it, tilted up to ±35° about two axes."""
+    """``count`` board poses, each about 45 % of the image wide, over the quadrants and the
+    centre in turn, tilted up to ±35° about two axes and ±20° about the third."""
     cols, rows = inner
     width = (cols + 3) * square_mm
     z = cam.K[0, 0] * width / (0.45 * cam.width)
@@ -157,7 +168,10 @@ def board_poses(cam, inner, square_mm, count: int, rng) -> list[tuple[np.ndarray
         )
         R = rx @ ry @ rz
         centre = np.array([(cols - 1) * square_mm / 2, (rows - 1) * square_mm / 2, 0.0])
-        shift = rng.uniform(-0.22, 0.22, 2) * np.array([cam.width, cam.height]) / cam.K[0, 0] * z
+        # spread over the field as calibration guides ask (the corners too, where the lens
+        # distorts most): the four quadrants and the centre in turn, jittered
+        spot = np.array(_SPOTS[len(poses) % len(_SPOTS)]) + rng.uniform(-0.03, 0.03, 2)
+        shift = spot * np.array([cam.width, cam.height]) / cam.K[0, 0] * z
         C = np.array([shift[0], shift[1], z])
         poses.append((R, C - R @ centre))
     return poses
@@ -175,9 +189,12 @@ def write_photo_set(
     inner: tuple[int, int] = (9, 6),
     square_mm: float = 20.0,
     click_noise_px: float = 0.3,
+    vignetting: bool = False,
 ) -> dict:
     """Render and write the photographs of ``frames`` (frame id → irradiance on M, (ns, nt, 3)
-    W/m²) and ``boards`` checkerboard photographs, plus ``photos.toml``; returns the truth:
+    W/m²) and ``boards`` checkerboard photographs (with ``vignetting``: the screen photographs
+    cos⁴-vignetted and a flat-field photograph ``flat.tiff``), plus ``photos.toml``; returns
+    the truth:
     the camera, the lens, the clicked and the true corners, the radiance scale."""
     import tifffile
 
@@ -188,6 +205,8 @@ def write_photo_set(
         kind = "rgb" if a.ndim == 3 else "minisblack"
         tifffile.imwrite(str(path), a, photometric=kind, metadata=None)
 
+    # independent streams: the board poses and clicks do not depend on the screen's content
+    rng_screen, rng_boards, rng_clicks, rng_flat = rng.spawn(4)
     out = Path(out_dir)
     (out / "photos").mkdir(parents=True, exist_ok=True)
     (out / "calib").mkdir(parents=True, exist_ok=True)
@@ -198,23 +217,28 @@ def write_photo_set(
     to16 = 65535.0 / model.dn_max
     albedo = rig["setup"]["screen_albedo"]
     lookup = screen_lookup(plane, cam, dist)
-    radiance = {fid: screen_photo(e, albedo, lookup) for fid, e in frames.items()}
+    radiance = {
+        fid: screen_photo(e, albedo, lookup, vignetting=vignetting) for fid, e in frames.items()
+    }
     # as the simulator's develop(): signal in e⁻/s = radiance; the shortest exposure puts the
     # brightest pixel of all the photographs at 80 % of full well, each next one 4x longer
     peak = max(float(np.max(r)) for r in radiance.values())
     times = [0.8 * c["full_well_e"] / peak * 4.0**k for k in range(c["exposures"])]
     for fid, img in radiance.items():
-        for k, dn in enumerate(model.hdr_series(img, times, rng)):
+        for k, dn in enumerate(model.hdr_series(img, times, rng_screen)):
             write_tiff16(out / "photos" / f"{fid}_{k}.tiff", np.round(dn * to16))
-    for k, (R, t) in enumerate(board_poses(cam, inner, square_mm, boards, rng)):
+    if vignetting:  # the flat field: a uniform field at 60 % of full well, one exposure
+        flat = _box(np.repeat(lookup[3][..., None], 3, axis=2), 2) * 0.6 * c["full_well_e"]
+        write_tiff16(out / "flat.tiff", np.round(model.expose(flat, 1.0, rng_flat) * to16))
+    for k, (R, t) in enumerate(board_poses(cam, inner, square_mm, boards, rng_boards)):
         refl = checkerboard_photo(cam, dist, R, t, inner, square_mm)
-        dn = np.clip(refl * 50000 + rng.normal(0, 200, refl.shape), 0, 65535)
+        dn = np.clip(refl * 50000 + rng_boards.normal(0, 200, refl.shape), 0, 65535)
         write_tiff16(out / "calib" / f"board_{k:02d}.tiff", np.round(dn))
     s = rig["setup"]
     hw, hh, d = 0.5 * s["width_mm"], 0.5 * s["height_mm"], s["distance_mm"]
     corners_mm = np.array([[-hw, -hh], [hw, -hh], [hw, hh], [-hw, hh]])
     true_px, _ = dz.project(cam, dist, np.c_[corners_mm, np.full(4, d)])
-    clicked = true_px + rng.normal(0, click_noise_px, true_px.shape)
+    clicked = true_px + rng_clicks.normal(0, click_noise_px, true_px.shape)
     f, lum = rig["filter"], rig["luminaire"]
     pts = ", ".join(f"[{x:.3f}, {y:.3f}]" for x, y in clicked)
     toml = f"""# photos-to-capture configuration written by photo_sim.write_photo_set
@@ -228,6 +252,7 @@ exposure_times_s = [{", ".join(repr(t) for t in times)}]
 response = "linear"
 # the simulated camera: signal in e-/s = radiance, full scale = full well
 radiance_scale = {float(c["full_well_e"])!r}
+{'flat_field = "flat.tiff"' if vignetting else "# no vignetting simulated: no flat field"}
 
 [calibration]
 checkerboards = "calib/board_*.tiff"

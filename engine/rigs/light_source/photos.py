@@ -43,6 +43,10 @@ from ...errors import BadInput
 RAW_SUFFIXES = (".dng", ".cr2", ".cr3", ".nef", ".arw", ".orf", ".rw2", ".raf", ".pef", ".srw")
 RESPONSES = ("linear", "recover")
 PIXEL_ORIGINS = ("corner", "centre")
+#: a checkerboard photograph fitting worse than this many times the median photograph (and
+#: worse than OUTLIER_MIN_PX) is left out of the calibration (bench_photos_to_capture: the one
+#: bad photograph, of seed 7, fits at 0.34 px, 7x the median; the others at most 3.1x)
+OUTLIER_FACTOR, OUTLIER_MIN_PX = 4.0, 0.1
 CONFIG_TABLES = ("name", "photos", "hdr", "calibration", "screen", "filter", "setup", "luminaire")
 
 
@@ -64,6 +68,7 @@ class PhotoConfig:
     dark: float
     radiance_scale: float
     absolute: bool
+    flat_field: Path | None
     checkerboards: list[Path]
     inner_corners: tuple[int, int] | None
     square_mm: float | None
@@ -127,7 +132,9 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
         return t
 
     photos = table("photos", ("pattern", "exposure_times_s", "times_by_frame"))
-    hdr = table("hdr", ("response", "black_level", "saturation", "dark", "radiance_scale"))
+    hdr = table(
+        "hdr", ("response", "black_level", "saturation", "dark", "radiance_scale", "flat_field")
+    )
     cal = table(
         "calibration",
         ("file", "checkerboards", "inner_corners", "square_mm", "camera_matrix", "distortion"),
@@ -232,6 +239,16 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
             )
     if _num(sat) and _num(dark) and dark >= sat:
         problems.append(f"{src}: hdr.dark = {dark!r}: must be below hdr.saturation = {sat!r}")
+    flat = hdr.get("flat_field")
+    if flat is not None:
+        if not isinstance(flat, str) or not (root / flat).is_file():
+            problems.append(
+                f"{src}: hdr.flat_field = {flat!r}: expected an image file (relative to the "
+                "configuration) of a uniform field through the same lens and aperture"
+            )
+            flat = None
+        else:
+            flat = root / flat
     scale = hdr.get("radiance_scale")
     if scale is not None and not (_num(scale) and scale > 0):
         problems.append(
@@ -334,6 +351,7 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
         saturation=float(sat),
         dark=float(dark),
         radiance_scale=float(scale) if scale is not None else 1.0,
+        flat_field=flat,
         absolute=scale is not None,
         checkerboards=boards,
         inner_corners=inner,
@@ -520,6 +538,35 @@ def merge_series(
     return lin, info
 
 
+def read_flat_field(path: Path, black_level: float, shape: tuple[int, int]) -> np.ndarray:
+    """The relative response of each pixel (H, W, 3), 1 at the image centre (the median of the
+    central 10 % × 10 %), from a photograph of a uniform field (vignetting, cos⁴ fall-off,
+    pixel gains); integer files with ``black_level`` subtracted. Pixels below 5 % of the centre
+    are refused (they would amplify noise twentyfold)."""
+    im = read_photo(path)
+    if im.shape[:2] != tuple(shape):
+        raise BadInput(
+            f"{path}: hdr.flat_field is {im.shape[1]}×{im.shape[0]} pixels; the photographs "
+            f"are {shape[1]}×{shape[0]}"
+        )
+    flat = np.asarray(im.pixels, float) - (0.0 if im.is_float else black_level)
+    if flat.shape[2] == 1:
+        flat = np.repeat(flat, 3, axis=2)
+    h, w = shape
+    centre = flat[int(0.45 * h) : int(0.55 * h) + 1, int(0.45 * w) : int(0.55 * w) + 1]
+    ref = np.median(centre.reshape(-1, 3), axis=0)
+    if not np.all(ref > 0):
+        raise BadInput(f"{path}: hdr.flat_field is dark at the image centre (median {ref})")
+    flat = flat / ref
+    low = float(np.mean(flat < 0.05))
+    if low > 0:
+        raise BadInput(
+            f"{path}: hdr.flat_field: {low:.1%} of the pixels are below 5 % of the centre; "
+            "expected a photograph of a uniform field filling the whole image"
+        )
+    return flat
+
+
 # ---------------------------------------------------------------------------------------------
 # calibration
 
@@ -559,8 +606,9 @@ def calibrate_camera(paths: list[Path], inner: tuple[int, int], square_mm: float
 
     Returns ``camera_matrix`` (pixel centres at +0.5), ``distortion`` (k1, k2, p1, p2, k3),
     their standard deviations, the RMS reprojection error (px), the image size and per-photo
-    results. Photographs where the board is not found are listed and left out; fewer than
-    three usable photographs is a BadInput.
+    results. Photographs where the board is not found are listed and left out, and so (once)
+    is a photograph whose RMS reprojection error exceeds ``OUTLIER_FACTOR`` × the median and
+    ``OUTLIER_MIN_PX``; fewer than three usable photographs is a BadInput.
     """
     from ...distortion import k_from_opencv
 
@@ -592,6 +640,21 @@ def calibrate_camera(paths: list[Path], inner: tuple[int, int], square_mm: float
     rms, K, dist, _r, _t, std_in, _std_ex, per_view = cv2.calibrateCameraExtended(
         obj_pts, img_pts, size, None, None
     )
+    # a photograph whose corners fit far worse than the others' (a mis-detected corner, a
+    # board bent or moving) biases the intrinsics: leave it out once and calibrate again
+    pv = np.asarray(per_view, float).ravel()
+    bad = (pv > OUTLIER_FACTOR * np.median(pv)) & (pv > OUTLIER_MIN_PX)
+    rejected = [u for u, b in zip(used, bad, strict=True) if b]
+    if rejected and len(used) - len(rejected) >= 3:
+        keep = ~bad
+        obj_pts = [o for o, k in zip(obj_pts, keep, strict=True) if k]
+        img_pts = [i for i, k in zip(img_pts, keep, strict=True) if k]
+        used = [u for u, k in zip(used, keep, strict=True) if k]
+        rms, K, dist, _r, _t, std_in, _std_ex, per_view = cv2.calibrateCameraExtended(
+            obj_pts, img_pts, size, None, None
+        )
+    else:
+        rejected = []
     std = np.asarray(std_in, float).ravel()
     return {
         "camera_matrix": k_from_opencv(K).tolist(),
@@ -605,6 +668,7 @@ def calibrate_camera(paths: list[Path], inner: tuple[int, int], square_mm: float
         "checkerboard": {"inner_corners": list(inner), "square_mm": float(square_mm)},
         "photos_used": used,
         "photos_without_board": missed,
+        "photos_rejected": rejected,
         "per_photo_rms_px": np.asarray(per_view, float).ravel().tolist(),
     }
 
@@ -751,6 +815,11 @@ def photos_to_capture(config: str | os.PathLike, out: str | os.PathLike, progres
         else "relative: pi/albedo x (full-scale code per second); set [hdr] radiance_scale "
         "(W/(m^2 sr) per full-scale code per second) for W/m^2",
     }
+    flat = (
+        None if cfg.flat_field is None else read_flat_field(cfg.flat_field, cfg.black_level, (h, w))
+    )
+    if flat is not None:
+        cal["radiometry"]["flat_field"] = str(cfg.flat_field)
     if cfg.diameter_mm is not None:
         cal["luminaire_diameter_mm"] = cfg.diameter_mm
     ids = [f["id"] for f in cfg.frames]
@@ -768,6 +837,8 @@ def photos_to_capture(config: str | os.PathLike, out: str | os.PathLike, progres
                 f"{paths[0]}: is {radiance.shape[1]}×{radiance.shape[0]} pixels, the first "
                 f"photograph {w}×{h}: expected one camera at one resolution"
             )
+        if flat is not None:
+            radiance = radiance / flat
         on_m = rectify(radiance, K, dist, H, plane, cfg.oversample)
         e = on_m * (math.pi * cfg.radiance_scale / cfg.albedo)
         rel = f"frames/{frame['id']}.exr"
