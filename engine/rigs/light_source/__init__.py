@@ -28,6 +28,7 @@ power in W. The mathematics and the measured accuracy are in ``docs/light-source
 from ..contract import RigKind
 from .figures import FIGURE_SPECS, scene_figures
 from .ies_cli import IES_VERB
+from .photos import PHOTOS_VERB
 from .presets import PRESETS
 from .room_cli import ROOM_VERB
 from .schema import SCHEMA
@@ -45,7 +46,7 @@ KIND = RigKind(
     figures=scene_figures,
     figure_specs=FIGURE_SPECS,
     presets=PRESETS,
-    verbs=(ROOM_VERB, TM25_VERB, IES_VERB),
+    verbs=(ROOM_VERB, TM25_VERB, IES_VERB, PHOTOS_VERB),
 )
 
 __all__ = [
