@@ -339,6 +339,43 @@ def test_light_spot_sum_blender_renders_is_validated_at_every_distance(tmp_root)
                 assert r["spot_sum_rel_rms_window"] < 1.1 * r["near_field_rel_rms"] + 0.005, r
 
 
+def test_light_ray_file_led_is_captured_like_a_preset(tmp_root):
+    """A vendor-style luminaire given only by a TM-25 ray file (30 k rays of a 20 mm LED
+    flashlight, smoothed in phase space) goes through the filters, the reconstruction and the
+    validation like a preset: the model delivers the power that crossed S, its near field is
+    within its noise floor at every distance, and up close it beats the far field, whose error
+    falls with distance (the thesis' ordering, fig. 6.18)."""
+    v = _light("ray_file_led", tmp_root)["validation"]
+    rows = _planes(_light("ray_file_led", tmp_root))
+    # measured over seeds 31, 1031, 2031 (test size): model power / captured power 0.994-0.996
+    import numpy as np
+
+    ratio = float(np.mean(v["total_power_w"]) / np.mean(v["captured_power_w"]))
+    assert abs(ratio - 1.0) < 0.02, (ratio, v["total_power_w"], v["captured_power_w"])
+    for r in v["planes"]:
+        # measured 3.0-3.1 % noise-corrected (the truth's own noise 4.0-4.1 %): bound 5 %
+        assert r["near_field_rel_rms_noise_corrected"] < 0.05, r
+    # measured at 0.25 m: far field 6.65 % vs near 5.08 % (std over seeds < 0.1 point)
+    assert rows[250.0]["far_field_rel_rms"] > rows[250.0]["near_field_rel_rms"] + 0.008
+    assert rows[250.0]["far_field_rel_rms"] > rows[1500.0]["far_field_rel_rms"] + 0.008
+    assert v["photon_test"]["passed"]
+
+
+def test_light_ies_point_far_field_is_the_files_at_every_distance(tmp_root):
+    """A point emitter with an IES file's distribution (closed-form truth E = I cos θ / r²):
+    for a point there is no near field, so the fitted model's far field is the same at every
+    distance, and the IES file itself as the far-field baseline reproduces the truth to the
+    plane's pixel averaging."""
+    rows = _planes(_light("ies_point", tmp_root))
+    far = [r["far_field_rel_rms"] for r in rows.values()]
+    # measured 1.63 % at all three distances (seed 31 and two more): the model's far field
+    assert max(far) < 0.03 and max(far) - min(far) < 0.003, far
+    for r in rows.values():
+        # measured 0.03 %: the truth's pixel averaging against a point-sampled baseline
+        assert r["far_field_ies_rel_rms"] < 0.005, r
+        assert r["near_field_rel_rms"] < 0.05, r  # measured 1.7-2.8 %
+
+
 # =============================================================================================
 # Slanted-edge scene claims (thesis ch. 4): each physical scene against a model or the thesis.
 # Self-contained; uses _run_scene's cache. Test size (resize "test"): 0.3 of the field, one
