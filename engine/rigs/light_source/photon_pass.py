@@ -256,7 +256,7 @@ def photon_pass(
         lost += lost_b
         done += n
         report(progress, done / n_total, f"photon pass: {done:,} of {n_total:,} photons")
-    if jit is not None:
+    if jit is not None:  # the frames straight from the Dr.Jit sums
         jit.finish()
     while done < n_total:
         check_cancel(cancelled, "light-source simulation")
@@ -268,7 +268,7 @@ def photon_pass(
         done += n
         splat.add(o, dr_, w)
         report(progress, done / n_total, f"photon pass: {done:,} of {n_total:,} photons")
-    out = splat.images()
+    out = jit.images() if jit is not None else splat.images()
     wall = time.perf_counter() - t_start
     out.update(
         photons=n_total,

@@ -21,7 +21,9 @@ import math
 
 import numpy as np
 
+from .bases import film_scale
 from .luminaire_geometry import MAT_CODES
+from .photon_pass import _noise_rel
 from .photon_transport import Photons
 from .profiles import PiecewiseQuadratic, filter_profile
 
@@ -130,7 +132,10 @@ class DrJitPass:
         self.size = splat.npix * splat.nviews * self.slots
         if self.size >= 2**32:
             raise ValueError("photon pass too large for 32-bit splat indices")
-        self.buf = dr.zeros(mi.Float64, self.size)
+        # integer sums: every value is a whole number of quanta (q, or q2 for the sigma slot),
+        # so 64-bit integer atomics give the exact float64 sums of before (below 2⁵³ quanta)
+        # with one `lock add` each instead of a float64 compare-and-swap loop
+        self.buf = dr.zeros(mi.UInt64, self.size)
         pu = filter_profile(splat.grid.u.kind, splat.grid.u.dual)
         pv = filter_profile(splat.grid.v.kind, splat.grid.v.dual)
         self.prof_u, self.prof_v = _Profile(mi, pu), _Profile(mi, pv)
@@ -343,7 +348,9 @@ class DrJitPass:
                 flat = ((pix * sp.nviews) + iu * nv + iv) * self.slots
                 c2 = mi.Float64(wm * f)
                 last = flat + (self.slots - 1)
-                dr.scatter_reduce(dr.ReduceOp.Add, self.buf, dr.round(c2 * c2 / q2) * q2, last, act)
+                dr.scatter_reduce(
+                    dr.ReduceOp.Add, self.buf, _quanta(dr, mi, c2 * c2, q2), last, act
+                )
                 if sp.parts == 2:  # the negative lobes go to the second film (§6.4.1)
                     flat = flat + dr.select(f < 0, mi.UInt32(self.channels), mi.UInt32(0))
                 fa = dr.abs(f)
@@ -352,23 +359,72 @@ class DrJitPass:
                 else:
                     vals = (w.x * fa, w.y * fa, w.z * fa)
                 for c, val in enumerate(vals):
-                    val64 = dr.round(mi.Float64(val) / q) * q
+                    val64 = _quanta(dr, mi, mi.Float64(val), q)
                     dr.scatter_reduce(dr.ReduceOp.Add, self.buf, val64, flat + c, act)
 
     def finish(self) -> None:
-        """Move the sums into the numpy splat's layout (``acc`` (3, size), ``acc2``)."""
+        """Wait for the last batch (the sums stay in the Dr.Jit buffer for :meth:`images`)."""
         self.dr.sync_thread()
-        sp = self.splat
-        buf = np.asarray(self.buf, np.float64).reshape(sp.npix, sp.nviews, self.slots)
-        acc = np.empty((3, sp.parts, sp.nviews, sp.npix))
-        for part in range(sp.parts):
-            for c in range(3):
-                slot = part * self.channels + (0 if self.channels == 1 else c)
-                scale = self.chroma[c] if self.channels == 1 else 1.0
-                np.multiply(buf[:, :, slot].T, scale, out=acc[c, part])
-        acc = acc.reshape(3, sp.size)
-        sp.acc = acc
-        sp.acc2 = np.ascontiguousarray(buf[:, :, -1].T).reshape(-1)
+
+    def images(self) -> dict:
+        """The frames of :meth:`photon_pass._Splat.images`, built in one kernel from the buffer.
+
+        The same float64 arithmetic in the same order as the numpy splat (sums × chroma, ÷ pixel
+        area, ÷ film scale; divisions by opaque values, so they are IEEE divisions, not
+        reciprocal multiplications), written straight into the (nu, nv, ns, nt, 3) layout the
+        numpy arrays view without a copy: no intermediate per-view copies, no transposes.
+        """
+        dr, mi, sp = self.dr, self.mi, self.splat
+        nu, nv = sp.grid.shape
+        ns, nt = sp.plane.shape
+        npix, nviews, slots = sp.npix, sp.nviews, self.slots
+        area = dr.opaque(mi.Float64, sp.plane.pixel_area_m2)
+        chroma = mi.Float64(np.asarray(self.chroma if self.channels == 1 else np.ones(3), float))
+        q = dr.opaque(mi.Float64, self.q)
+
+        def film(view, pix, c, part):
+            slot = part * self.channels + (0 if self.channels == 1 else c)
+            n = dr.gather(mi.UInt64, self.buf, (pix * nviews + view) * slots + slot)
+            acc = (mi.Float64(n) * q) * dr.gather(mi.Float64, chroma, c)
+            return acc / area
+
+        j = dr.arange(mi.UInt32, nviews * npix * 3)
+        vp, c = j // 3, j % 3
+        view, pix = vp // npix, vp % npix
+        out: dict = {}
+        img0 = film(view, pix, c, 0)
+        if sp.parts == 2:
+            scale = film_scale(sp.grid)
+            img1 = film(view, pix, c, 1)
+            sc = dr.opaque(mi.Float64, scale)
+            arrays = {"positive": img0 / sc, "negative": img1 / sc, "raw": img0 - img1}
+            out["scale"] = scale
+        else:
+            arrays = {"raw": img0}
+            out["scale"] = 1.0
+        # sigma and the channel mean of raw (for noise_rel) per view × pixel
+        k = dr.arange(mi.UInt32, nviews * npix)
+        view, pix = k // npix, k % npix
+        n2 = dr.gather(mi.UInt64, self.buf, (pix * nviews + view) * slots + (slots - 1))
+        sigma = dr.sqrt(mi.Float64(n2) * dr.opaque(mi.Float64, self.q2)) / area
+        raws = []
+        for ch in range(3):
+            cc = dr.full(mi.UInt32, ch, nviews * npix)
+            r = film(view, pix, cc, 0)
+            raws.append(r - film(view, pix, cc, 1) if sp.parts == 2 else r)
+        raw_mean = ((raws[0] + raws[1]) + raws[2]) / dr.opaque(mi.Float64, 3.0)
+        dr.eval(*arrays.values(), sigma, raw_mean)
+        dr.sync_thread()
+        for key, a in arrays.items():
+            out[key] = np.asarray(a).reshape(nu, nv, ns, nt, 3)
+        out["sigma"] = np.asarray(sigma).reshape(nu, nv, ns, nt)
+        out["noise_rel"] = _noise_rel(np.asarray(raw_mean).reshape(nu, nv, ns, nt), out["sigma"])
+        return out
+
+
+def _quanta(dr, mi, x, q: float):
+    """``x`` in whole quanta ``q`` (a power of two: ``x/q`` is exact) as 64-bit integers."""
+    return mi.UInt64(dr.round(x * (1.0 / q)))
 
 
 def _pixel(dr, mi, x, lo: float, pitch: float, count: int):
