@@ -23,7 +23,6 @@ import numpy as np
 
 from .bases import film_scale
 from .luminaire_geometry import MAT_CODES
-from .photon_pass import _noise_rel
 from .photon_transport import Photons
 from .profiles import PiecewiseQuadratic, filter_profile
 
@@ -304,22 +303,34 @@ class DrJitPass:
         nt = plane.shape[1]
         ns = plane.shape[0]
         nv = grid.shape[1]
-        dz = dr.select(esc, d.z, 1.0)
-        tz = -o.z / dz
-        u = o.x + tz * d.x
-        v = o.y + tz * d.y
-        s = u + d.x / dz * plane.distance
-        t = v + d.y / dz * plane.distance
-        inside = esc & (u > sp.u_lo) & (u < sp.u_hi) & (v > sp.v_lo) & (v < sp.v_hi)
         s0, _, t0, _ = plane.extent
         ds, dt = plane.pixel_size
-        if not sp.follows:  # one M for every view
-            pi_, ok_s = _pixel(dr, mi, s, s0, ds, ns)
-            pj_, ok_t = _pixel(dr, mi, t, t0, dt, nt)
-            inside &= ok_s & ok_t
-            pix = pi_ * nt + pj_
+
+        def locate(o, d, esc):
+            dz = dr.select(esc, d.z, 1.0)
+            tz = -o.z / dz
+            u = o.x + tz * d.x
+            v = o.y + tz * d.y
+            s = u + d.x / dz * plane.distance
+            t = v + d.y / dz * plane.distance
+            inside = esc & (u > sp.u_lo) & (u < sp.u_hi) & (v > sp.v_lo) & (v < sp.v_hi)
+            pix = None
+            if not sp.follows:  # one M for every view
+                pi_, ok_s = _pixel(dr, mi, s, s0, ds, ns)
+                pj_, ok_t = _pixel(dr, mi, t, t0, dt, nt)
+                inside &= ok_s & ok_t
+                pix = pi_ * nt + pj_
+            return u, v, s, t, inside, pix
+
+        # only the photons that pass the board (and land on M) enter the splat kernel
+        keep = dr.compress(locate(o, d, esc)[4])
+        if dr.width(keep) == 0:
+            return
+        o, d, w = (dr.gather(type(x), x, keep) for x in (o, d, w))
+        u, v, s, t, inside, pix = locate(o, d, dr.full(mi.Bool, True, dr.width(keep)))
         wm = dr.mean(w)
-        q, q2 = self.q, self.q2
+        # the quanta as opaque values: a pass of another photon count reuses the kernel
+        q, q2 = dr.opaque(mi.Float64, self.q), dr.opaque(mi.Float64, self.q2)
         axes = []
         for basis, x, prof in ((grid.u, u, self.prof_u), (grid.v, v, self.prof_v)):
             loc = (x - float(basis.centres[0])) / float(basis.spacing)
@@ -414,17 +425,25 @@ class DrJitPass:
             raws.append(r - film(view, pix, cc, 1) if sp.parts == 2 else r)
         raw_mean = ((raws[0] + raws[1]) + raws[2]) / dr.opaque(mi.Float64, 3.0)
         dr.eval(*arrays.values(), sigma, raw_mean)
+        # noise_rel (as photon_pass._noise_rel): the lit pixels picked here, the median of
+        # their σ/|raw| in numpy over just those (the same values, so the same median)
+        a = dr.abs(raw_mean)
+        peak = dr.gather(mi.Float64, dr.block_reduce(dr.ReduceOp.Max, a, npix), view)
+        lit = dr.compress((a >= 0.1 * peak) & (peak > 0))
+        sig_l, a_l = dr.gather(mi.Float64, sigma, lit), dr.gather(mi.Float64, a, lit)
+        dr.eval(sig_l, a_l)
         dr.sync_thread()
-        for key, a in arrays.items():
-            out[key] = np.asarray(a).reshape(nu, nv, ns, nt, 3)
+        for key, arr in arrays.items():
+            out[key] = np.asarray(arr).reshape(nu, nv, ns, nt, 3)
         out["sigma"] = np.asarray(sigma).reshape(nu, nv, ns, nt)
-        out["noise_rel"] = _noise_rel(np.asarray(raw_mean).reshape(nu, nv, ns, nt), out["sigma"])
+        ratio = np.asarray(sig_l) / np.asarray(a_l)
+        out["noise_rel"] = float(np.median(ratio)) if len(ratio) else float("nan")
         return out
 
 
-def _quanta(dr, mi, x, q: float):
+def _quanta(dr, mi, x, q):
     """``x`` in whole quanta ``q`` (a power of two: ``x/q`` is exact) as 64-bit integers."""
-    return mi.UInt64(dr.round(x * (1.0 / q)))
+    return mi.UInt64(dr.round(x / q))
 
 
 def _pixel(dr, mi, x, lo: float, pitch: float, count: int):
