@@ -10,9 +10,11 @@ power, power lost at ``max_depth``) come back to numpy between batches, where th
 checks for cancellation and reports progress.
 
 Deterministic for a seed: each batch's PCG32 streams come from the caller's numpy generator,
-and every splatted value is rounded to a multiple of a power of two ``q`` before the float64
-scatter-add, so the sums are exact and do not depend on the order in which the threads add
-them (``q`` is 2⁻⁵² of a bound on any pixel's total: far below float32's own rounding).
+and every splatted value is rounded to a whole number of quanta ``q`` (a power of two) and
+scatter-added as a 64-bit integer, so the sums are exact and do not depend on the order in
+which the threads add them (``q`` is 2⁻⁵² of a bound on any pixel's total: far below
+float32's own rounding). Only photons that pass the board enter the splat kernel, and
+:meth:`DrJitPass.images` builds the frames from the buffer in one kernel.
 """
 
 from __future__ import annotations
