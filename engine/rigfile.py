@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import BadInput
+from .errors import BadInput, read_input_bytes
 
 SCHEMA_VERSION = 1
 REQUIRED = object()
@@ -351,14 +351,7 @@ def parse_rig_bytes(raw: bytes, source: str) -> dict:
 def load_rig(path: str | os.PathLike) -> dict:
     """Read, parse and validate a rig file. Raises :class:`BadInput` on any problem."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise BadInput(f"{path}: no such file: expected a TOML rig file") from None
-    except IsADirectoryError:
-        raise BadInput(f"{path}: is a folder: expected a TOML rig file") from None
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot be read ({exc.strerror})") from None
+    raw = read_input_bytes(path, "a TOML rig file")
     data = parse_rig_bytes(raw, str(path))
     return validate_rig(data, source=str(path), root=path.parent)
 

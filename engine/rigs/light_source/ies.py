@@ -65,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import BadInput
+from ...errors import BadInput, read_input_bytes
 
 FEET_TO_M = 0.3048
 VERSIONS = {
@@ -620,12 +620,7 @@ def read_ies(path: str | Path, tilt_deg: float = 0.0) -> IESData:
     """
     path = Path(path)
     src = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise BadInput(f"{src}: no such file: expected an IES LM-63 file") from None
-    except IsADirectoryError:
-        raise BadInput(f"{src}: is a folder: expected an IES LM-63 file") from None
+    raw = read_input_bytes(path, "an IES LM-63 file")
     text, enc = _decode(raw)
     lines = _lines(text)
     first = lines[0].strip() if lines else ""

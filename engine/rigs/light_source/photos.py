@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from ...atomic import write_json
-from ...errors import BadInput
+from ...errors import BadInput, read_input_bytes
 
 RAW_SUFFIXES = (".dng", ".cr2", ".cr3", ".nef", ".arw", ".orf", ".rw2", ".raf", ".pef", ".srw")
 RESPONSES = ("linear", "recover")
@@ -104,10 +104,9 @@ def load_config(path: str | os.PathLike) -> PhotoConfig:
 
     path = Path(path)
     src = str(path)
+    raw = read_input_bytes(path, "a photos-to-capture TOML file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BadInput(f"{src}: no such file: expected a photos-to-capture TOML file") from None
+        data = tomllib.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise BadInput(f"{src}: not valid TOML ({exc})") from None
     root = path.parent

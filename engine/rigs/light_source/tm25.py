@@ -88,8 +88,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import BadInput
+from ...errors import BadInput, read_input_bytes
 from ..contract import RigVerb
+from .photon_transport import _frame  # two tangents completing unit vectors (Duff et al.)
 
 MAGIC = b"TM25"
 VERSIONS = (2013, 2020)
@@ -454,12 +455,7 @@ def read_tm25(path: str | Path) -> RaySet:
     indices outside 1..M are refused with the first ray that has them.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise BadInput(f"{path}: ray file not found") from None
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read the ray file ({exc})") from None
+    data = read_input_bytes(path, "an IES TM-25 ray file")
     h = read_tm25_header(data, path)
     names = column_names(h)
     nc = len(names)
@@ -756,16 +752,6 @@ def auto_kernels(rays: RaySet) -> tuple[float, float]:
 
     c = rays.columns
     return factor * spread(c["x"], c["y"]), factor * spread(c["kx"], c["ky"])
-
-
-def _frame(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents completing unit vectors ``n`` (Duff et al. 2017)."""
-    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (sign + n[:, 2])
-    b = n[:, 0] * n[:, 1] * a
-    t1 = np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], 1)
-    t2 = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], 1)
-    return t1, t2
 
 
 class RaySource:
