@@ -125,6 +125,25 @@ ACQLAB_OT_light_source_validate = job_operator(
 )
 
 
+#: what a model folder that cannot be built into a light raises, besides BadInput
+IMPORT_ERRORS = (OSError, RuntimeError, ValueError, KeyError, TypeError)
+
+
+def _import_group_light(context, group, model_dir: str, **extra):
+    """The model folder as the rig's light-field light, with the panel's import settings;
+    recorded as the rig's light object."""
+    empty = build_light.import_light(
+        context,
+        model_dir,
+        mode=group.import_mode,
+        far_field=group.far_field,
+        strength=group.strength,
+        **extra,
+    )
+    group.light_object = empty
+    return empty
+
+
 class ACQLAB_OT_light_source_import(Operator):
     """Import a light-source model as a light-field light (textured spot lights). It is lit only
     inside the measured cone: the spots carry only the light that crossed the filter grid and
@@ -152,19 +171,12 @@ class ACQLAB_OT_light_source_import(Operator):
             self.report({"ERROR"}, "no model folder: choose one, or Reconstruct first")
             return {"CANCELLED"}
         try:
-            empty = build_light.import_light(
-                context,
-                bpy.path.abspath(folder),
-                mode=group.import_mode,
-                far_field=group.far_field,
-                strength=group.strength,
-            )
+            empty = _import_group_light(context, group, bpy.path.abspath(folder))
         except BadInput as exc:
             return report_problems(self, exc)
-        except (OSError, RuntimeError, ValueError, KeyError, TypeError) as exc:
+        except IMPORT_ERRORS as exc:
             self.report({"ERROR"}, f"{folder}: cannot import ({exc})")
             return {"CANCELLED"}
-        group.light_object = empty
         n = len(build_light.light_parts(empty)["spot"])
         share = coverage.fraction_text(coverage.captured_power_fraction(empty["acqlab_model_dir"]))
         extra = f"; {share.lower()}" if share else ""
@@ -207,20 +219,12 @@ class ACQLAB_OT_light_source_import_ray_file(Operator):
         try:
             rig = staged_rig(group, root)
             results = ray_file_to_model(path, rig, model_dir)
-            empty = build_light.import_light(
-                context,
-                str(model_dir),
-                mode=group.import_mode,
-                far_field=group.far_field,
-                strength=group.strength,
-                name=path.stem,
-            )
+            empty = _import_group_light(context, group, str(model_dir), name=path.stem)
         except BadInput as exc:
             return report_problems(self, exc)
-        except (OSError, RuntimeError, ValueError, KeyError, TypeError) as exc:
+        except IMPORT_ERRORS as exc:
             self.report({"ERROR"}, f"{path}: cannot import ({exc})")
             return {"CANCELLED"}
-        group.light_object = empty
         group.model_dir = str(model_dir)
         n = len(build_light.light_parts(empty)["spot"])
         self.report(
